@@ -390,12 +390,35 @@ class BoundaryOptions(Section):
     periodic_z: bool = Field(False, description="Periodic along z.")
 
 
+class GravityOptions(Section):
+    """Self-gravity by the fast multipole method (used by driver = hydro_gravity only)."""
+
+    G: float = Field(
+        1.0, gt=0,
+        description="Gravitational constant in the run's units (6.674e-8 for CGS scenes).",
+    )
+    theta: float = Field(
+        0.5, ge=0, le=1.5,
+        description="Opening angle of the multipole acceptance criterion (the paper's tan theta_MAC): "
+                    "a cell pair interacts by multipoles when (r_A + r_B) < theta * distance; "
+                    "0 gives the exact O(N^2) sum.",
+    )
+    order: int = Field(2, ge=1, le=3, description="Multipole expansion order: 1 monopole, 2 quadrupole, 3 octupole.")
+    softening: Literal["none", "kernel"] = Field(
+        "kernel",
+        description="none: point masses; kernel: the gravity of a particle smoothed by the SPH kernel "
+                    "(support radius h), consistent with the hydro kernel.",
+    )
+    self_gravity: bool = Field(True, description="Compute self-gravity (no: external forces only).")
+
+
 SECTIONS: dict[str, type[Section]] = {
     "time": TimeOptions,
     "output": OutputOptions,
     "sph": SPHOptions,
     "tree": TreeOptions,
     "boundary": BoundaryOptions,
+    "gravity": GravityOptions,
 }
 
 #: slots that select any number of kinds (``force = walls, uniform_gravity``);

@@ -1,6 +1,8 @@
 """Drivers: the step loops behind ``flecsph run``."""
 
-from flecsph.core.component import Component
+from pydantic import Field
+
+from flecsph.core.component import Component, Params
 from flecsph.core.hooks import hookimpl
 
 
@@ -19,7 +21,46 @@ class Hydro(Component):
         return Run(config, config_text, **kwargs).execute()
 
 
-BUILTIN_DRIVERS = (Hydro,)
+class HydroGravityParams(Params):
+    relax: bool = Field(
+        False,
+        description="Relax the initial data instead of evolving it: damped hydrodynamics until "
+                    "E_kin < relax_tolerance * |E_grav| (the last snapshot is the relaxed state).",
+    )
+    relax_damping: float = Field(
+        0.1, gt=0, le=100,
+        description="Velocity damping time in units of the dynamical time 1/sqrt(G <rho>) "
+                    "(v *= exp(-dt / tau) each step).",
+    )
+    relax_isentropic: bool = Field(
+        True,
+        description="While relaxing, keep each particle on its initial adiabat "
+                    "u = A rho^(gamma-1)/(gamma-1) (eos = ideal).",
+    )
+    relax_tolerance: float = Field(
+        1e-6, gt=0, lt=1,
+        description="Relaxation stops when E_kin falls below this fraction of |E_grav|.",
+    )
+    relax_min_steps: int = Field(20, ge=0, description="Relax at least this many steps.")
+
+
+class HydroGravity(Component):
+    """SPH hydrodynamics with self-gravity by the fast multipole method."""
+
+    slot = "driver"
+    name = "hydro_gravity"
+    summary = "SPH hydrodynamics with FMM self-gravity (3D) and external forces; optional relaxation"
+    citation = "Loiseau et al., SoftwareX 12, 100602 (2020), sec. 2.3; Dehnen, ApJ 536, L39 (2000)"
+    Params = HydroGravityParams
+
+    @staticmethod
+    def run(config, config_text="", **kwargs):
+        from flecsph.drivers.hydro_gravity import HydroGravityRun
+
+        return HydroGravityRun(config, config_text, **kwargs).execute()
+
+
+BUILTIN_DRIVERS = (Hydro, HydroGravity)
 
 
 @hookimpl

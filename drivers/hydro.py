@@ -68,6 +68,7 @@ class HydroSimulation:
     def __init__(self, config, particles: Particles, box=None, parallel: bool = True):
         self.config = config
         self.p = particles
+        self.parallel = parallel
         self.dim = config.dimension
         self.kernel = config.component("kernel")
         self.eos = config.component("eos")
@@ -198,6 +199,7 @@ class HydroSimulation:
                              f"search radius ({p.fields['_h0'][i]:.4g} -> {p.h[i]:.4g}): h diverging")
         p.fields.pop("_h0", None)
         self.neighbours = (off, nbr)
+        self.tree = tree
         with _Timer(self.phases, "eos"):
             self.loops.eos_update(p.rho, u, p.P, p.c)
         if self.switch:
@@ -209,11 +211,29 @@ class HydroSimulation:
         with _Timer(self.phases, "forces"):
             self.loops.forces(p.x, v, u, p.m, p.h, p.rho, p.P, p.c, self.omega, alpha, off, nbr,
                               self.box_len, p.a, self.dudt, self.vsig, self.divv)
+        self.body_forces(v)
         if self.forces:
             with _Timer(self.phases, "external"):
                 from flecsph.core.forces import add_external
                 add_external(self.forces, p.x, v, self.t, p.a, self.dim)
         return v, u
+
+    def body_forces(self, v):
+        """Accelerations beyond the SPH pair forces, added to p.a (self-gravity in a subclass).
+
+        Called after the hydro forces with the particles in tree order
+        (``self.tree`` is this evaluation's tree) and before external forces.
+        """
+
+    def scalar_quantities(self):
+        """The row of the scalar log: mass, energies, momenta (a subclass adds its own)."""
+        from flecsph.core.io.scalars import conserved_quantities
+
+        return conserved_quantities(self.p)
+
+    def finished(self):
+        """True when the simulation wants to stop before final_time (a relaxation that converged)."""
+        return False
 
     def _update_switch(self, v, off, nbr):
         """div v, curl v at the new state, then alpha (Cullen & Dehnen 2010)."""
@@ -395,6 +415,8 @@ def initial_particles(config):
 class Run:
     """A run of the hydro driver with its output (snapshots, checkpoints, scalars)."""
 
+    simulation_class = HydroSimulation
+
     def __init__(self, config, config_text: str = "", *, restart=None, directory=".",
                  parallel=True, echo=print):
         from pathlib import Path
@@ -417,7 +439,7 @@ class Run:
         else:
             particles, box = initial_particles(config)
             state = None
-        self.sim = HydroSimulation(config, particles, box=box, parallel=parallel)
+        self.sim = self.simulation_class(config, particles, box=box, parallel=parallel)
         self.state = state
         self.box = box
 
@@ -479,7 +501,7 @@ class Run:
     def execute(self):
         from flecsph.core.io.checkpoint import write_checkpoint
         from flecsph.core.io.h5part import SnapshotWriter
-        from flecsph.core.io.scalars import ScalarLog, conserved_quantities
+        from flecsph.core.io.scalars import ScalarLog
 
         cfg = self.config
         sim = self.sim
@@ -506,7 +528,7 @@ class Run:
 
         def scalars():
             nonlocal log, columns
-            q = conserved_quantities(sim.p)
+            q = sim.scalar_quantities()
             q = {"step": sim.step, "time": sim.t, "dt": sim.dt, **q}
             if log is None:
                 columns = list(q)
@@ -520,7 +542,7 @@ class Run:
             while True:
                 done_t = sim.t >= final_time * (1 - 1e-14) - 1e-300
                 done_i = final_iteration is not None and sim.step >= final_iteration
-                if done_t or done_i:
+                if done_t or done_i or sim.finished():
                     break
                 targets = [final_time]
                 if out.h5data_dt:

@@ -1,0 +1,145 @@
+"""The hydro+gravity driver: SPH hydrodynamics with self-gravity by the FMM.
+
+One step is the hydro driver's (``drivers/hydro.py``) with one more force: after
+the SPH pair forces, the self-gravity of the particles from the fast multipole
+method on the same tree (``core/gravity.py``; the paper's sec. 2.3 and Fig. 2),
+then the external forces.  Both formulations work with it: gravity is a body
+force, so it enters the kick of v, and in the total-energy formulation it does
+work on e = u + v^2/2 through de/dt += v . a_grav (eq. 7 with a potential).
+The scalar log adds the gravitational energy ``E_grav`` = 1/2 sum m phi and
+``E_tot`` then includes it.
+
+Relaxation (``driver.relax = yes``): damped hydrodynamics that settles initial
+data into equilibrium (the paper's "particle relaxation").  Each step the
+velocities are damped by exp(-dt / tau) with tau = ``relax_damping`` x the
+dynamical time 1 / sqrt(G <rho>) (mass-weighted mean density of the initial
+data), and, with ``relax_isentropic`` (an ideal gas), each particle's internal
+energy is reset to its initial adiabat u = A rho^(gamma-1) / (gamma-1), so the
+heat the damped motion makes does not puff the star up.  The run stops when
+E_kin < ``relax_tolerance`` x |E_grav| (after at least ``relax_min_steps``) or
+at final_time; its last snapshot is the relaxed star (``initial_data =`` it).
+
+Gravity costs nothing in a scene without it: ``core/gravity.py`` is imported by
+this driver only, and only when ``gravity.self_gravity`` is on.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flecsph.core.errors import FlecsphError
+from flecsph.drivers.hydro import HydroSimulation, Run, _Timer
+
+__all__ = ["HydroGravitySimulation", "HydroGravityRun"]
+
+
+class HydroGravitySimulation(HydroSimulation):
+    """SPH hydrodynamics with self-gravity (and any external forces)."""
+
+    def __init__(self, config, particles, box=None, parallel: bool = True):
+        super().__init__(config, particles, box=box, parallel=parallel)
+        g = config.gravity
+        self.gravity_options = g
+        self.self_gravity = bool(g.self_gravity)
+        if self.self_gravity and self.dim != 3:
+            raise FlecsphError(f"self-gravity is 3D only; dimension = {self.dim} "
+                               "(set gravity.self_gravity = no for external forces only)")
+        if self.self_gravity and any(self.periodic):
+            raise FlecsphError("self-gravity needs an isolated system: periodic boundaries "
+                               "are not supported with gravity.self_gravity = yes")
+        self.driver_options = config.driver
+        self.relax = bool(getattr(config.driver, "relax", False))
+        self.E_grav = 0.0
+        self.pot = np.zeros(self.p.n)
+        self._gravity = None
+        if self.self_gravity:
+            from flecsph.core import gravity as _gravity  # only a scene with gravity pays for it
+
+            self._gravity = _gravity
+        if self.relax:
+            self._setup_relaxation()
+
+    # -- gravity ------------------------------------------------------------
+    def body_forces(self, v):
+        if not self.self_gravity:
+            return
+        p = self.p
+        g = self.gravity_options
+        with _Timer(self.phases, "gravity"):
+            res = self._gravity.gravity(self.tree, theta=g.theta, order=g.order,
+                                        softening=g.softening, kernel=self.kernel, G=g.G,
+                                        h=p.h, parallel=self.parallel)
+            p.a += res.acc
+            if self.pot.shape[0] != p.n:
+                self.pot = np.zeros(p.n)
+            self.pot[:] = res.pot
+            self.E_grav = float(res.potential_energy)
+            if self.energy == "total":
+                # eq. 7 with a body force: de/dt = ... + v . a_grav
+                self.dudt += np.einsum("ij,ij->i", v, res.acc)
+
+    def _sort_by_tree(self, tree):
+        super()._sort_by_tree(tree)
+        if self.pot.shape[0] == tree.order.shape[0]:
+            self.pot = np.ascontiguousarray(self.pot[tree.order])
+
+    def scalar_quantities(self):
+        q = super().scalar_quantities()
+        if self.self_gravity:
+            q["E_grav"] = self.E_grav
+            q["E_tot"] = q["E_kin"] + q["E_int"] + self.E_grav
+        return q
+
+    # -- relaxation -----------------------------------------------------------
+    def _setup_relaxation(self):
+        p = self.p
+        opts = self.driver_options
+        G = self.gravity_options.G
+        rho_mean = float(np.sum(p.m * p.rho) / np.sum(p.m))
+        if not (rho_mean > 0 and math.isfinite(rho_mean)):
+            raise FlecsphError("relaxation needs positive initial densities (rho) in the initial data")
+        self.t_dyn = 1.0 / math.sqrt(G * rho_mean)
+        self.tau = opts.relax_damping * self.t_dyn
+        self.relax_gamma = None
+        if opts.relax_isentropic:
+            gamma = getattr(self.eos.params, "gamma", None)
+            if self.eos.name != "ideal" or gamma is None:
+                raise FlecsphError(
+                    f"driver.relax_isentropic needs eos = ideal (the adiabat A = P / rho^gamma); "
+                    f"eos = {self.eos.name} keeps u itself (set driver.relax_isentropic = no)")
+            self.relax_gamma = float(gamma)
+            if "A" not in p.fields:  # a checkpoint of a relaxation brings its own
+                p.require("A")[:] = (gamma - 1.0) * p.u / p.rho ** (gamma - 1.0)
+
+    def advance(self, dt):
+        super().advance(dt)
+        if self.relax:
+            self._damp(dt)
+
+    def _damp(self, dt):
+        p = self.p
+        p.v *= math.exp(-dt / self.tau)
+        if self.relax_gamma is not None:
+            gm1 = self.relax_gamma - 1.0
+            p.u = p.fields["A"] * p.rho ** gm1 / gm1
+        if self.energy == "total":
+            self.e[:] = p.u + 0.5 * np.einsum("ij,ij->i", p.v, p.v)
+        # the next prediction of u starts from these; the rate is the last one
+        self._v_eval = p.v.copy()
+
+    def finished(self):
+        if not self.relax or not self.self_gravity:
+            return False
+        opts = self.driver_options
+        if self.step - self.config.time.initial_iteration < opts.relax_min_steps:
+            return False
+        e_kin = 0.5 * float(np.sum(self.p.m * np.einsum("ij,ij->i", self.p.v, self.p.v)))
+        return e_kin < opts.relax_tolerance * abs(self.E_grav)
+
+
+class HydroGravityRun(Run):
+    """A run of the hydro+gravity driver (output as the hydro driver's)."""
+
+    simulation_class = HydroGravitySimulation
