@@ -496,9 +496,56 @@ class Run:
 
     def write_snapshot(self):
         sim = self.sim
-        self.writer.write(sim.p, step=sim.step, time=sim.t, dt=sim.dt)
+        with _Timer(sim.phases, "io"):
+            self.writer.write(sim.p, step=sim.step, time=sim.t, dt=sim.dt)
 
     def execute(self):
+        """Run to the end; per-phase wall times and compile time go to <prefix>.timings.json."""
+        from numba.core import event
+
+        compile_seconds = [0.0]
+
+        def on_compile(dt):
+            compile_seconds[0] += dt
+
+        wall0 = _time.perf_counter()
+        io0 = _time.process_time()
+        try:
+            # numba's compile events (outermost only: nested compiles are not double counted)
+            with event.install_timer("numba:compile", on_compile):
+                return self._execute()
+        finally:
+            self.compile_seconds = compile_seconds[0]
+            self.wall_seconds = _time.perf_counter() - wall0
+            self.cpu_seconds = _time.process_time() - io0
+            self._write_timings()
+
+    def timings(self) -> dict:
+        """Wall time per phase of the run (s), with compile time and start-up apart."""
+        sim = self.sim
+        phases = dict(sim.phases.seconds)
+        return {
+            "wall_seconds": getattr(self, "wall_seconds", None),
+            "cpu_seconds": getattr(self, "cpu_seconds", None),
+            "compile_seconds": getattr(self, "compile_seconds", None),
+            "startup_seconds": getattr(sim, "startup_seconds", None),
+            "startup_phases": dict(getattr(sim, "startup_phases", PhaseTimes()).seconds),
+            "phases": phases,
+            "steps": sim.step - self.config.time.initial_iteration,
+            "particles": int(sim.p.n),
+            "driver": self.config.driver.kind if self.config.driver is not None else None,
+        }
+
+    def _write_timings(self):
+        import json
+
+        path = self.dir / f"{self.config.output.prefix}.timings.json"
+        try:
+            path.write_text(json.dumps(self.timings(), indent=2) + "\n")
+        except OSError:  # never let the timing file hide the run's own error
+            pass
+
+    def _execute(self):
         from flecsph.core.io.checkpoint import write_checkpoint
         from flecsph.core.io.h5part import SnapshotWriter
         from flecsph.core.io.scalars import ScalarLog
@@ -559,7 +606,8 @@ class Run:
                 if out.scalar_every and sim.step % out.scalar_every == 0:
                     scalars()
                 if out.checkpoint_every and sim.step % out.checkpoint_every == 0:
-                    write_checkpoint(self.checkpoint_path, sim.p, self._checkpoint_state())
+                    with _Timer(sim.phases, "io"):
+                        write_checkpoint(self.checkpoint_path, sim.p, self._checkpoint_state())
                 if out.screen_every and sim.step % out.screen_every == 0:
                     self.echo(progress_line(sim, wall0, final_time))
         except RunFailure:
