@@ -33,6 +33,11 @@ __all__ = ["HydroSimulation", "RunFailure"]
 SEARCH_MARGIN = 0.06
 
 
+#: a smoothing length below this fraction of the smallest initial h is a collapse
+#: (a Noh or Sedov compression shrinks h by 16^(1/D) at most; a star by ~10)
+H_COLLAPSE = 1e-4
+
+
 class RunFailure(FlecsphError):
     """The integration went bad (NaN, negative energy, h collapse, dt below its floor)."""
 
@@ -112,6 +117,7 @@ class HydroSimulation:
         self.h_iterations = np.zeros(p.n, dtype=np.int64)
         self.divv = np.zeros(p.n)
         self.neighbours = None
+        self.h_floor = None
         self._stepping = True
         if self.energy == "total":
             fresh = "e" not in p.fields  # a checkpoint brings its own e, bitwise
@@ -355,14 +361,24 @@ class HydroSimulation:
         for name in ("rho", "u", "P", "h"):
             bad |= ~np.isfinite(p.fields[name])
         bad |= p.u < 0.0
-        bad |= p.h <= 0.0
+        if self.h_floor is None:  # the first check: h may shrink by 1e4 before it is a collapse
+            hmin = float(np.min(p.h)) if p.n else 0.0
+            self.h_floor = H_COLLAPSE * hmin if np.isfinite(hmin) else 0.0
+        collapsed = p.h <= self.h_floor
+        bad |= collapsed
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             where = stage or f"step {self.step}, t = {self.t:.6g}"
             fields = ", ".join(f"{k} = {float(p.fields[k][i]):.6g}" for k in ("rho", "u", "P", "h", "m"))
+            why = ""
+            if collapsed[i] and np.isfinite(p.h[i]):
+                why = (f"; h collapsed to {p.h[i]:.4g}, below {H_COLLAPSE:g} x the smallest "
+                       f"initial h")
+            elif p.u[i] < 0:
+                why = "; negative internal energy"
             raise RunFailure(
                 f"{where}: particle id {int(p.id[i])} went bad ({int(bad.sum())} particles in all): "
-                f"x = {p.x[i].tolist()}, v = {p.v[i].tolist()}, {fields}"
+                f"x = {p.x[i].tolist()}, v = {p.v[i].tolist()}, {fields}{why}"
             )
 
 

@@ -50,3 +50,15 @@ def test_failure_mid_run_keeps_earlier_snapshots(tmp_path, simulate):
     with pytest.raises(RunFailure, match=r"step 5, t = [0-9.e-]+: particle id \d+ went bad .*x = \[.*u = (nan|-)"):
         sim.advance(sim.next_dt([1.0]))
     assert len(list_steps(run.snapshot_path)) == before
+
+
+def test_collapsing_smoothing_length_stops_the_run(tmp_path, simulate):
+    import pytest
+
+    from flecsph.drivers.hydro import H_COLLAPSE, RunFailure
+
+    sim, run = simulate(SOD, "time.final_iteration=2")
+    i = 11
+    sim.p.h[i] = 0.5 * H_COLLAPSE * sim.p.h.min()
+    with pytest.raises(RunFailure, match=r"step 2, .*particle id \d+ went bad .*h collapsed"):
+        sim.check()
