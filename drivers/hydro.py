@@ -33,6 +33,9 @@ __all__ = ["HydroSimulation", "RunFailure"]
 SEARCH_MARGIN = 0.06
 
 
+#: runs with fewer particles use the serial loops (as the tree and traversal do)
+PARALLEL_MIN_PARTICLES = 4096
+
 #: a smoothing length below this fraction of the smallest initial h is a collapse
 #: (a Noh or Sedov compression shrinks h by 16^(1/D) at most; a star by ~10)
 H_COLLAPSE = 1e-4
@@ -73,6 +76,9 @@ class HydroSimulation:
     def __init__(self, config, particles: Particles, box=None, parallel: bool = True):
         self.config = config
         self.p = particles
+        # below a few thousand particles a parallel loop's start-up (milliseconds on a
+        # loaded machine) costs more than the loop: such runs use the serial loops
+        parallel = bool(parallel) and particles.n >= PARALLEL_MIN_PARTICLES
         self.parallel = parallel
         self.dim = config.dimension
         self.kernel = config.component("kernel")
