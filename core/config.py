@@ -410,6 +410,11 @@ class GravityOptions(Section):
                     "(support radius h), consistent with the hydro kernel.",
     )
     self_gravity: bool = Field(True, description="Compute self-gravity (no: external forces only).")
+    gradh_term: bool = Field(
+        True,
+        description="With kernel softening and adaptive h (grad-h formulations), add the "
+                    "gravitational grad-h term (Price & Monaghan 2007) so that energy is conserved.",
+    )
 
 
 SECTIONS: dict[str, type[Section]] = {

@@ -25,6 +25,7 @@ this driver only, and only when ``gravity.self_gravity`` is on.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -54,10 +55,18 @@ class HydroGravitySimulation(HydroSimulation):
         self.E_grav = 0.0
         self.pot = np.zeros(self.p.n)
         self._gravity = None
+        self.gradh_tables = None
         if self.self_gravity:
             from flecsph.core import gravity as _gravity  # only a scene with gravity pays for it
 
             self._gravity = _gravity
+            variable_h = config.sph.variable_h and config.sph.smoothing_length is None
+            if g.softening == "kernel" and self.grad_h and variable_h and g.gradh_term:
+                # softening lengths that follow h: the force is the exact gradient of the
+                # softened energy only with the grad-h term (Price & Monaghan 2007)
+                from flecsph.core.gravity_gradh import tables
+
+                self.gradh_tables = tables(self.kernel)
         if self.relax:
             self._setup_relaxation()
 
@@ -68,17 +77,28 @@ class HydroGravitySimulation(HydroSimulation):
         p = self.p
         g = self.gravity_options
         with _Timer(self.phases, "gravity"):
-            res = self._gravity.gravity(self.tree, theta=g.theta, order=g.order,
+            # the hydro tree was built on the search radii h (1 + margin); softening
+            # wants the converged h (its node h_max stay upper bounds, as the MAC needs)
+            tree = dataclasses.replace(self.tree, h=p.h)
+            res = self._gravity.gravity(tree, theta=g.theta, order=g.order,
                                         softening=g.softening, kernel=self.kernel, G=g.G,
-                                        h=p.h, parallel=self.parallel)
-            p.a += res.acc
+                                        parallel=self.parallel)
+            acc = res.acc
+            if self.gradh_tables is not None:
+                from flecsph.core.gravity_gradh import add_correction
+
+                off, nbr = self.neighbours
+                acc = acc + add_correction(self.gradh_tables, p.x, p.m, p.h, p.rho, self.omega,
+                                           off, nbr, g.G, np.zeros_like(acc),
+                                           parallel=self.parallel)
+            p.a += acc
             if self.pot.shape[0] != p.n:
                 self.pot = np.zeros(p.n)
             self.pot[:] = res.pot
             self.E_grav = float(res.potential_energy)
             if self.energy == "total":
                 # eq. 7 with a body force: de/dt = ... + v . a_grav
-                self.dudt += np.einsum("ij,ij->i", v, res.acc)
+                self.dudt += np.einsum("ij,ij->i", v, acc)
 
     def _sort_by_tree(self, tree):
         super()._sort_by_tree(tree)
