@@ -5,6 +5,7 @@
     flecsph schema                 JSON schema of a whole parameter file
     flecsph check FILE [--set K=V] validate a parameter file, print the resolved configuration
     flecsph run FILE [--set K=V]   validate and run
+    flecsph bench [--quick]        run time against error over a suite of scenes
 
 Errors in the user's input are printed as one message naming the file, line
 and key, with exit status 2; no traceback reaches the user for them.
@@ -202,6 +203,12 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from flecsph.drivers.bench import cmd_bench as run_bench
+
+    return run_bench(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="flecsph",
@@ -228,6 +235,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=int, default=-1, help="snapshot index (default: the last)")
     p.add_argument("--plot", default="", help="PNG path (default <snapshot>.compare.png; 'none': no plot)")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("bench", help="run time against error over a suite of scenes (JSON, table, Pareto PNGs)",
+                       description="Run a suite of scenes over a grid of settings; for each point the "
+                                   "run time (compile apart), peak memory and error against the exact "
+                                   "answer; writes bench.json, bench.txt and <scene>.pareto.png.")
+    from flecsph.drivers.bench import add_arguments as _bench_arguments
+
+    _bench_arguments(p)
+    p.set_defaults(func=cmd_bench)
 
     for name, func, text in (("check", cmd_check, "validate a parameter file"),
                              ("run", cmd_run, "run a parameter file"),
