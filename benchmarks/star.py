@@ -40,11 +40,11 @@ eos.gamma = 1.6666666666666667
 kernel = {kernel}
 sph.eta = {eta}
 formulation = thermokinetic
-viscosity = monaghan
+viscosity = {viscosity}
 gravity.G = 6.674e-8
 gravity.theta = {theta}
 gravity.order = {order}
-gravity.softening = kernel
+gravity.softening = {softening}
 time.final_time = {t_end}
 output.prefix = star
 output.h5data_every = 0
@@ -53,14 +53,15 @@ output.screen_every = 0
 """
 
 
-def run_star(n, theta, order, t_end, kernel="cubic_spline", eta=1.2, echo=print):
+def run_star(n, theta, order, t_end, kernel="cubic_spline", eta=1.2, softening="kernel",
+             viscosity="monaghan", echo=print):
     from flecsph.analytic.stars import fundamental_period
     from flecsph.analytic.timeseries import damped_sinusoid_fit
     from flecsph.core.config import dump_config, load_config
     from flecsph.drivers.hydro_gravity import HydroGravityRun
 
-    cfg = load_config(text=STAR.format(n=n, theta=theta, order=order, t_end=t_end,
-                                       kernel=kernel, eta=eta))
+    cfg = load_config(text=STAR.format(n=n, theta=theta, order=order, t_end=t_end, kernel=kernel,
+                                       eta=eta, softening=softening, viscosity=viscosity))
     with tempfile.TemporaryDirectory() as d:
         run = HydroGravityRun(cfg, dump_config(cfg), directory=d, echo=None)
         t0 = time.perf_counter()
@@ -80,6 +81,7 @@ def run_star(n, theta, order, t_end, kernel="cubic_spline", eta=1.2, echo=print)
     steps = timings["steps"]
     row = {
         "n": int(p.n), "theta": theta, "order": order, "kernel": kernel, "eta": eta,
+        "softening": softening, "viscosity": viscosity,
         "t_end": t_end, "steps": steps, "wall_seconds": wall,
         "seconds_per_step": sum(timings["phases"].values()) / max(steps, 1),
         "phases_per_step": {k: v / max(steps, 1) for k, v in timings["phases"].items()},
@@ -105,14 +107,18 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=15000)
     ap.add_argument("--periods", type=float, default=3.0, help="run length in fundamental periods")
     ap.add_argument("--thetas", default="0,0.2,0.3,0.5")
-    ap.add_argument("--order", type=int, default=1, help="multipole order (1: exact angular momentum)")
+    ap.add_argument("--order", type=int, default=0,
+                    help="multipole order (0, FleCSPH's eq. 9: exact angular momentum)")
     ap.add_argument("--kernel", default="cubic_spline")
     ap.add_argument("--eta", type=float, default=1.2)
+    ap.add_argument("--softening", default="kernel", choices=("kernel", "none"))
+    ap.add_argument("--viscosity", default="monaghan")
     ap.add_argument("--json", default=str(HERE / "results" / "star.json"))
     args = ap.parse_args(argv)
     t_end = args.periods * 7.754
     thetas = [float(v) for v in args.thetas.split(",")]
-    rows = [run_star(args.n, th, args.order, t_end, args.kernel, args.eta) for th in thetas]
+    rows = [run_star(args.n, th, args.order, t_end, args.kernel, args.eta, args.softening,
+                     args.viscosity) for th in thetas]
     ref = next((r for r in rows if r["theta"] == 0.0), None)
     if ref is not None:
         te = np.asarray(ref["time"])

@@ -403,7 +403,12 @@ class GravityOptions(Section):
                     "a cell pair interacts by multipoles when (r_A + r_B) < theta * distance; "
                     "0 gives the exact O(N^2) sum.",
     )
-    order: int = Field(2, ge=1, le=3, description="Multipole expansion order: 1 monopole, 2 quadrupole, 3 octupole.")
+    order: int = Field(
+        2, ge=0, le=3,
+        description="Multipole expansion order: 0 the paper's eq. 9 (monopole, one field per cell: "
+                    "angular momentum conserved to round-off, force error ~ theta^1), 1 monopole with "
+                    "its tidal term, 2 quadrupole, 3 octupole (error ~ theta^(order+1)).",
+    )
     softening: Literal["none", "kernel"] = Field(
         "kernel",
         description="none: point masses; kernel: the gravity of a particle smoothed by the SPH kernel "

@@ -108,7 +108,7 @@ PARALLEL_MIN_PARTICLES = 8192
 # Intervals of the softening tables (cubic Hermite with exact derivatives: the
 # interpolation error is far below 1e-10 for every built-in kernel).
 TABLE_INTERVALS = 2000
-ORDERS = (1, 2, 3)
+ORDERS = (0, 1, 2, 3)
 # Cells of at most NCRIT particles are summed directly rather than split: at N = 1e5
 # (Plummer, 2 threads, bucket 16) ncrit 16 -> 32 took order 3 at theta 0.7 from 1.24
 # to 0.87 s with a smaller error (more exact P2P, half the M2L); 64 was 2-3x slower.
@@ -520,6 +520,30 @@ def _moments(pos, mass, first, count, child_first, child_count, com, level_offse
 # 0.5 us per pair for the table-driven loop at order 2 against ~0.1 us unrolled.
 
 @njit(cache=True)
+def _m2l_pair_0(A, B, com, mom, C):
+    """One mutual M2L, order 0 (generated from ``_tables(0)``)."""
+    x = com[A, 0] - com[B, 0]
+    y = com[A, 1] - com[B, 1]
+    z = com[A, 2] - com[B, 2]
+    ir2 = 1.0 / (x * x + y * y + z * z)
+    w0_0 = np.sqrt(ir2)
+    w1_0 = -1.0 * w0_0 * ir2
+    w0_1 = x * w1_0
+    w0_2 = y * w1_0
+    w0_3 = z * w1_0
+    ma0 = mom[A, 0]
+    mb0 = mom[B, 0]
+    C[A, 0] += mb0 * w0_0
+    C[B, 0] += ma0 * w0_0
+    C[A, 1] += mb0 * w0_1
+    C[B, 1] += -ma0 * w0_1
+    C[A, 2] += mb0 * w0_2
+    C[B, 2] += -ma0 * w0_2
+    C[A, 3] += mb0 * w0_3
+    C[B, 3] += -ma0 * w0_3
+
+
+@njit(cache=True)
 def _m2l_pair_1(A, B, com, mom, C):
     """One mutual M2L, order 1 (generated from ``_tables(1)``)."""
     x = com[A, 0] - com[B, 0]
@@ -848,7 +872,9 @@ def _m2l_pair_3(A, B, com, mom, C):
 
 @njit(cache=True)
 def _m2l_pair(A, B, com, mom, order, C):
-    if order == 1:
+    if order == 0:
+        _m2l_pair_0(A, B, com, mom, C)
+    elif order == 1:
         _m2l_pair_1(A, B, com, mom, C)
     elif order == 2:
         _m2l_pair_2(A, B, com, mom, C)
@@ -1252,7 +1278,7 @@ def gravity(tree, *, theta: float = 0.5, order: int = 2, softening: str = "none"
     if not (math.isfinite(theta) and theta >= 0.0):
         raise ValueError(f"theta must be a finite number >= 0, not {theta}")
     if order not in ORDERS:
-        raise ValueError(f"order must be one of {ORDERS} (monopole, quadrupole, octupole), "
+        raise ValueError(f"order must be one of {ORDERS} (0: monopole with a constant field per cell, as FleCSPH eq. 9; 1: monopole with its tidal term; 2: quadrupole; 3: octupole), "
                          f"not {order!r}")
     soft, tab = _check_softening(softening, kernel)
     ncrit = int(NCRIT if ncrit is None else ncrit)

@@ -19,7 +19,7 @@ from flecsph.core.tree import build_tree
 from flecsph.plugins.kernels.cubic_spline import CubicSpline
 from flecsph.plugins.kernels.wendland import WendlandC4
 
-ORDERS = (1, 2, 3)
+ORDERS = (0, 1, 2, 3)
 THETAS = (0.3, 0.5, 0.7, 1.0)
 
 
@@ -196,7 +196,8 @@ def test_kernel_softened_fmm():
     for order in ORDERS:
         res = grav.gravity(tree, theta=0.5, order=order, softening="kernel",
                            kernel=CubicSpline())
-        assert np.median(rel_err(res.acc, ref.acc)) < 1e-2
+        # order 0 is first order in theta (measured 2.0e-2 here)
+        assert np.median(rel_err(res.acc, ref.acc)) < (5e-2 if order == 0 else 1e-2)
         assert momentum_ratio(tree.mass, res.acc) < 1e-13
 
 
@@ -230,6 +231,7 @@ def test_accuracy_improves_with_order_and_theta(case, request):
             med[order, theta] = np.median(rel_err(
                 grav.gravity(tree, theta=theta, order=order).acc, ref.acc))
     for theta in (0.3, 0.5, 0.7):
+        assert med[1, theta] * 3.0 < med[0, theta]  # the tidal term: O(theta) -> O(theta^2)
         assert med[2, theta] * (3.0 if theta <= 0.5 else 2.0) < med[1, theta]
         assert med[3, theta] * 1.5 < med[2, theta]
     for order in ORDERS:
@@ -336,3 +338,19 @@ def test_derivative_tensors_of_one_over_r():
     # Laplace: the trace of every tensor vanishes (1/r is harmonic)
     lap = D[midx.index((2, 0, 0))] + D[midx.index((0, 2, 0))] + D[midx.index((0, 0, 2))]
     assert abs(lap) < 1e-14 / r**3
+
+
+@pytest.mark.parametrize("theta", THETAS)
+def test_order_zero_conserves_angular_momentum(blob, theta):
+    """The paper's eq. 9: one field per cell, along the line of the centres of mass, so
+    every interaction is central: the total torque vanishes to round-off (higher orders
+    do not have this property: the paper, sec. 3.2)."""
+    tree, _ = blob
+    torques = {}
+    for order in (0, 2):
+        res = grav.gravity(tree, theta=theta, order=order)
+        torque = np.sum(tree.mass[:, None] * np.cross(tree.pos, res.acc), axis=0)
+        scale = np.sum(tree.mass * np.linalg.norm(tree.pos, axis=1) * np.linalg.norm(res.acc, axis=1))
+        torques[order] = np.max(np.abs(torque)) / scale
+    assert torques[0] < 1e-14
+    assert torques[2] > 1e3 * torques[0]  # the test can tell
