@@ -144,6 +144,7 @@ class Scene:
     needs: tuple = ()           # importable modules the scene requires
     runner: str | None = "flecsph.drivers.bench:run_hydro_point"
     threads: int | None = None  # numba threads of its points (None: all)
+    cost_power: float | None = None  # run time ~ size**cost_power (None: dimension + 1)
 
     def missing(self) -> list:
         """The modules of ``needs`` that are not installed."""
@@ -294,14 +295,26 @@ def _register_builtin_scenes():
         sizes=(16, 24, 32), quick_sizes=(16,),
         grid=families(("cubic_spline", "wendland_c4"), ALL_VISC),
         quick_grid=DEFAULT_FAMILY, dimension=3, cost=(16, 3.5)))
-    # Gravity scenes (issue 6): come with core/gravity.py and their own runner.
-    for name, title in (("plummer", "Plummer sphere: median/p99 force error against theta, order"),
-                        ("uniform_cube", "uniform cube: median/p99 force error against theta, order"),
-                        ("polytrope_star", "polytrope star: period error and energy drift against theta, N")):
+    # Gravity scenes: force error of the FMM against the direct sum (size = N), and
+    # the paper's star (size = particles, order 0, 2.5 fundamental periods).
+    grav_grid = tuple({"theta": th, "order": o} for o in (0, 1, 2, 3) for th in (0.3, 0.5, 0.7, 1.0))
+    grav_quick = tuple({"theta": th, "order": o} for o in (0, 2) for th in (0.3, 0.5, 0.7))
+    for name, title in (("plummer", "Plummer sphere: median force error against theta, order"),
+                        ("uniform_cube", "uniform cube: median force error against theta, order")):
         register_scene(Scene(
             name=name, title=title, base="", final_time=0.0, metric="gravity",
-            primary="median_force_error", sizes=(), quick_sizes=(), grid=(), quick_grid=(),
-            dimension=3, needs=("flecsph.core.gravity",), runner=None))
+            primary="median_force_error", sizes=(10_000, 100_000, 1_000_000),
+            quick_sizes=(20_000,), grid=grav_grid, quick_grid=grav_quick, dimension=3,
+            size_key="", cost=(100_000, 1.5), cost_power=1.0, needs=("flecsph.core.gravity",),
+            runner="flecsph.drivers.bench_gravity:run_force_point"))
+    register_scene(Scene(
+        name="polytrope_star", title="the paper's polytrope star: fundamental period error",
+        base="", final_time=2.5 * 7.754, metric="star", primary="period_error",
+        sizes=(2000, 5000, 15000), quick_sizes=(1500,),
+        grid=tuple({"theta": th, "order": 0} for th in (0.0, 0.2, 0.3, 0.5)),
+        quick_grid=({"theta": 0.5, "order": 0},), dimension=3, size_key="",
+        cost=(1500, 60.0), cost_power=1.3, needs=("flecsph.core.gravity",),
+        runner="flecsph.drivers.bench_gravity:run_star_point"))
 
 
 # ---------------------------------------------------------------------------
@@ -552,7 +565,8 @@ def estimate_seconds(points) -> dict:
         scene = SCENES[pt["scene"]]
         size0, sec0 = scene.cost
         factor = 1.3 if pt["settings"].get("viscosity") == "cullen_dehnen" else 1.0
-        run += sec0 * factor * (pt["size"] / size0) ** (scene.dimension + 1)
+        power = scene.cost_power if scene.cost_power is not None else scene.dimension + 1
+        run += sec0 * factor * (pt["size"] / size0) ** power
     selections = len({_selection(p) for p in points})
     return {"run": run, "overhead": PROCESS_OVERHEAD_S * len(points),
             "compile_cold": COMPILE_S * selections, "selections": selections,

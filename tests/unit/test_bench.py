@@ -131,3 +131,15 @@ def test_cli_list_and_dry_run(capsys):
     assert "sod1d_test2" in out and "estimate" in out
     assert main(["bench", "--scene", "sod1d_tset1", "--dry-run"]) == 2
     assert "did you mean 'sod1d_test1'" in capsys.readouterr().err
+
+
+def test_gravity_force_points_measure_the_fmm_error():
+    from flecsph.drivers.bench_gravity import run_force_point
+
+    rows = {o: run_force_point({"scene": "plummer", "size": 3000, "threads": 1,
+                                "settings": {"theta": 0.5, "order": o}}) for o in (0, 2)}
+    for r in rows.values():
+        e = r["errors"]
+        assert r["status"] == "ok" and 0 < e["median_force_error"] <= e["p99_force_error"] <= e["max_force_error"]
+    # the quadrupole is an order of magnitude more accurate than eq. 9's monopole
+    assert rows[2]["errors"]["median_force_error"] * 10 < rows[0]["errors"]["median_force_error"]
