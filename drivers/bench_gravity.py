@@ -111,7 +111,7 @@ STAR_PERIOD = 7.754
 
 
 def star_run(n, theta, order, t_end, kernel="cubic_spline", eta=1.2, softening="kernel",
-             viscosity="monaghan"):
+             viscosity="monaghan", fit_from=3.0, directory=None):
     """Run the paper's star; returns a dict of measured numbers and the E_grav(t) record."""
     from flecsph.analytic.stars import fundamental_period
     from flecsph.analytic.timeseries import damped_sinusoid_fit
@@ -121,7 +121,7 @@ def star_run(n, theta, order, t_end, kernel="cubic_spline", eta=1.2, softening="
     cfg = load_config(text=STAR.format(n=n, theta=theta, order=order, t_end=t_end, kernel=kernel,
                                        eta=eta, softening=softening, viscosity=viscosity))
     with tempfile.TemporaryDirectory() as d:
-        run = HydroGravityRun(cfg, dump_config(cfg), directory=d, echo=None)
+        run = HydroGravityRun(cfg, dump_config(cfg), directory=directory or d, echo=None)
         t0 = _time.perf_counter()
         sim = run.execute()
         wall = _time.perf_counter() - t0
@@ -129,8 +129,10 @@ def star_run(n, theta, order, t_end, kernel="cubic_spline", eta=1.2, softening="
         timings = run.timings()
     p = sim.p
     t, eg = s["time"], s["E_grav"]
-    # the first ~quarter period carries the lattice's transient: fit from 1 s on
-    keep = t > 1.0
+    # the first ~3 s carry the lattice's settling into SPH equilibrium (E_grav rises by
+    # 0.8% as the star expands slightly), not the mode: fit from fit_from on (15000
+    # particles: 8.30 s fitted from 0, 7.73 s from 3 s; maxima 7.51 s apart)
+    keep = t > fit_from
     fit = damped_sinusoid_fit(t[keep], eg[keep] / abs(eg[0]), periods=(2.0, 20.0))
     exact_period = fundamental_period(5.0 / 3.0, 1e12, 5.2e6, 6.674e-8)
     mv = float(np.sum(p.m * np.linalg.norm(p.v, axis=1)))
