@@ -298,7 +298,7 @@ def _register_builtin_scenes():
     # Gravity scenes: force error of the FMM against the direct sum (size = N), and
     # the paper's star (size = particles, order 0, 2.5 fundamental periods).
     grav_grid = tuple({"theta": th, "order": o} for o in (0, 1, 2, 3) for th in (0.3, 0.5, 0.7, 1.0))
-    grav_quick = tuple({"theta": th, "order": o} for o in (0, 2) for th in (0.3, 0.5, 0.7))
+    grav_quick = tuple({"theta": th, "order": o} for o in (0, 2) for th in (0.5, 0.7))
     for name, title in (("plummer", "Plummer sphere: median force error against theta, order"),
                         ("uniform_cube", "uniform cube: median force error against theta, order")):
         register_scene(Scene(
@@ -310,7 +310,7 @@ def _register_builtin_scenes():
     register_scene(Scene(
         name="polytrope_star", title="the paper's polytrope star: fundamental period error",
         base="", final_time=2.5 * 7.754, metric="star", primary="period_error",
-        sizes=(2000, 5000, 15000), quick_sizes=(1500,),
+        sizes=(2000, 5000, 15000), quick_sizes=(1000,),
         grid=tuple({"theta": th, "order": 0} for th in (0.0, 0.2, 0.3, 0.5)),
         quick_grid=({"theta": 0.5, "order": 0},), dimension=3, size_key="",
         cost=(1500, 60.0), cost_power=1.3, needs=("flecsph.core.gravity",),
