@@ -7,7 +7,8 @@ unit cube, equal masses, G = 1, for each N, multipole order and opening angle th
   against the direct sum (``gravity_direct``) over all particles for N <= 20000, else
   over ``--targets`` random particles;
 - ``build s``: ``build_tree`` (reported apart, included in ``total s``);
-- ``grav s``: ``gravity(tree, ...)``; ``total s`` = build + grav; ``us/part``;
+- ``grav s``: ``gravity(tree, ...)`` (wall; ``cpu s``: its process CPU time, all
+  threads, steadier on a loaded machine); ``total s`` = build + grav; ``us/part``;
 - ``m2l/p``, ``p2p/p``: accepted cell pairs and particle pairs per particle.
 
 Compile time (the first calls in this process: numba compiles or loads its cache) is
@@ -40,7 +41,7 @@ def parse_args(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--n", nargs="+", default=["1e4", "1e5"], help="particle numbers")
     p.add_argument("--threads", type=int, default=None, help="numba threads (default: all)")
-    p.add_argument("--orders", nargs="+", type=int, default=[1, 2, 3])
+    p.add_argument("--orders", nargs="+", type=int, default=[0, 1, 2, 3])
     p.add_argument("--thetas", nargs="+", type=float, default=[0.3, 0.5, 0.7, 1.0])
     p.add_argument("--dists", nargs="+", default=["plummer", "cube"],
                    choices=["plummer", "cube"])
@@ -64,12 +65,18 @@ def plummer(N, rng):
     return r[:, None] * v
 
 
-def best_of(fn, repeat):
-    best, out = float("inf"), None
+def best_of(fn, repeat, cpu=None):
+    """Best wall time of ``repeat`` calls; with a list ``cpu``, the best process CPU
+    time (all threads: on a loaded machine the steadier number) is appended to it."""
+    best, best_cpu, out = float("inf"), float("inf"), None
     for _ in range(repeat):
+        c = time.process_time()
         t = time.perf_counter()
         out = fn()
         best = min(best, time.perf_counter() - t)
+        best_cpu = min(best_cpu, time.process_time() - c)
+    if cpu is not None:
+        cpu.append(best_cpu)
     return best, out
 
 
@@ -134,7 +141,7 @@ def main(argv=None):
 
     rows, ptg_rows, ratios = [], [], []
     header = (f"{'dist':>7} {'N':>8} {'ord':>3} {'theta':>5} {'median':>9} {'p99':>9} "
-              f"{'max':>9} {'build s':>8} {'grav s':>8} {'total s':>8} {'us/part':>8} "
+              f"{'max':>9} {'build s':>8} {'grav s':>8} {'cpu s':>7} {'total s':>8} {'us/part':>8} "
               f"{'m2l/p':>6} {'p2p/p':>7}")
     for dist in args.dists:
         print(header)
@@ -156,11 +163,14 @@ def main(argv=None):
             curve = []
             for order in args.orders:
                 for theta in args.thetas:
+                    cpu = []
                     t_grav, res = best_of(lambda: grav.gravity(tree, theta=theta, order=order,
-                                                               ncrit=args.ncrit), args.repeat)
+                                                               ncrit=args.ncrit), args.repeat,
+                                          cpu)
                     med, p99, mx = errors(res.acc[sub], ref)
                     row = dict(dist=dist, N=N, order=order, theta=theta, median=med, p99=p99,
                                max=mx, build_s=t_build, gravity_s=t_grav,
+                               gravity_cpu_s=cpu[0],
                                total_s=t_build + t_grav,
                                us_per_particle=1e6 * (t_build + t_grav) / N,
                                m2l_per_particle=res.n_cell_cell / N,
@@ -169,7 +179,7 @@ def main(argv=None):
                     rows.append(row)
                     curve.append((med, t_build + t_grav))
                     print(f"{dist:>7} {N:>8} {order:>3} {theta:>5.2f} {med:>9.2e} {p99:>9.2e} "
-                          f"{mx:>9.2e} {t_build:>8.3f} {t_grav:>8.3f} {t_build + t_grav:>8.3f} "
+                          f"{mx:>9.2e} {t_build:>8.3f} {t_grav:>8.3f} {cpu[0]:>7.3f} {t_build + t_grav:>8.3f} "
                           f"{row['us_per_particle']:>8.2f} {row['m2l_per_particle']:>6.1f} "
                           f"{row['p2p_per_particle']:>7.1f}", flush=True)
             if args.pytreegrav and dist == "plummer":

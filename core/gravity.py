@@ -74,6 +74,20 @@ potentials), which are then summed in chunk order: the result is deterministic f
 given thread count.  L2L runs per level, L2P per leaf, both in parallel on large trees.
 Below ``PARALLEL_MIN_PARTICLES`` the serial twins run.
 
+Where the time goes
+-------------------
+Measured at N = 1e5 (Plummer, bucket 16, ncrit 32, 1 thread, CPU time on a loaded Zen
+machine with AVX2): at theta 0.5 a particle takes ~1000 P2P particle pairs and 25 M2L,
+at theta 0.7 275 and 10.  P2P was ~55% of the time, the walk's decisions ~25% (3.6
+million at theta 0.5, 66 ns each, mostly cache misses over five node arrays), M2L
+~15% (75 / 107 / 207 ns at order 1 / 2 / 3), moments, L2L and L2P 2-4%.  Hence: the
+P2P rows are branch free and vectorised (``_p2p_row``: 9.8 -> 7.7 ns per particle
+pair), and the walk reads one packed 64-byte row per node (``_walk_nodes``); together
+-27% (order 2, theta 0.5: 1.85 -> 1.35 s; theta 0.7: 0.65 -> 0.47 s).  The vectorised
+row is bound by the double ``sqrt`` and ``div`` (4.7 ns per interaction at any row
+length here); a float32 ``rsqrt`` with Newton steps reaches 2.9 ns on rows of 64+
+sources but not on the walk's rows of ~13 (5 ns), so it is not used.
+
 Public API
 ----------
 ``gravity(tree, *, theta=0.5, order=2, softening="none", kernel=None, G=1.0,
@@ -112,6 +126,7 @@ ORDERS = (0, 1, 2, 3)
 # Cells of at most NCRIT particles are summed directly rather than split: at N = 1e5
 # (Plummer, 2 threads, bucket 16) ncrit 16 -> 32 took order 3 at theta 0.7 from 1.24
 # to 0.87 s with a smaller error (more exact P2P, half the M2L); 64 was 2-3x slower.
+# Re-measured with the vectorised P2P (1 thread, order 2, theta 0.7): 32 0.58 s, 64 0.86 s.
 NCRIT = 32
 
 
@@ -916,106 +931,163 @@ def _p2p_soft(fa, ea, fb, eb, same, pos, mass, h, tab, acc, pot):
         pot[i] += p
 
 
-@njit(cache=True, fastmath={"reassoc", "contract"})
+# fastmath for the Newtonian P2P rows only: reassociation (the row sums are
+# reductions), contraction (FMA), no signed zeros and reciprocal allowed.  With
+# ``error_model="numpy"`` the division has no zero-divisor check: that check (a
+# branch per pair) was what kept the loop scalar (10 ns per pair; vectorised, AVX2
+# on this Zen machine: see ``_p2p_pair``).  ``r2 = 0`` gives inf, masked by a select.
+_P2P_FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+
+
+@njit(cache=True, fastmath=_P2P_FASTMATH, error_model="numpy", inline="always")
+def _p2p_row(xi, yi, zi, n, bx, by, bz, bm):
+    """Field at (xi, yi, zi) of the n sources in the scratch rows (branch free; no
+    source may sit at the point)."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    p = 0.0
+    for j in range(n):
+        dx = bx[j] - xi
+        dy = by[j] - yi
+        dz = bz[j] - zi
+        ir = 1.0 / np.sqrt(dx * dx + dy * dy + dz * dz)
+        mir = bm[j] * ir
+        mir3 = mir * ir * ir
+        ax += mir3 * dx
+        ay += mir3 * dy
+        az += mir3 * dz
+        p -= mir
+    return ax, ay, az, p
+
+
+@njit(cache=True, fastmath=_P2P_FASTMATH, error_model="numpy", inline="always")
+def _p2p_row_masked(xi, yi, zi, n, bx, by, bz, bm):
+    """``_p2p_row`` where sources at the point (itself, coincident twins) give 0."""
+    ax = 0.0
+    ay = 0.0
+    az = 0.0
+    p = 0.0
+    for j in range(n):
+        dx = bx[j] - xi
+        dy = by[j] - yi
+        dz = bz[j] - zi
+        r2 = dx * dx + dy * dy + dz * dz
+        ir = 1.0 / np.sqrt(r2)
+        ir = ir if r2 > 0.0 else 0.0
+        mir = bm[j] * ir
+        mir3 = mir * ir * ir
+        ax += mir3 * dx
+        ay += mir3 * dy
+        az += mir3 * dz
+        p -= mir
+    return ax, ay, az, p
+
+
+@njit(cache=True, fastmath=_P2P_FASTMATH, error_model="numpy")
+def _p2p_newton(X, Y, first, count, pos, mass, acc, pot, bx, by, bz, bm):
+    """acc, pot of X's particles += the Newtonian field of Y's (X == Y: of the other
+    particles of X), Y gathered into contiguous scratch, one vectorised row per
+    particle of X."""
+    fy = first[Y]
+    ny = count[Y]
+    for j in range(ny):
+        bx[j] = pos[fy + j, 0]
+        by[j] = pos[fy + j, 1]
+        bz[j] = pos[fy + j, 2]
+        bm[j] = mass[fy + j]
+    fx = first[X]
+    for i in range(fx, fx + count[X]):
+        if X == Y:
+            ax, ay, az, p = _p2p_row_masked(pos[i, 0], pos[i, 1], pos[i, 2], ny, bx, by, bz, bm)
+        else:
+            ax, ay, az, p = _p2p_row(pos[i, 0], pos[i, 1], pos[i, 2], ny, bx, by, bz, bm)
+        acc[i, 0] += ax
+        acc[i, 1] += ay
+        acc[i, 2] += az
+        pot[i] += p
+
+
+@njit(cache=True)
 def _p2p_pair(A, B, first, count, node_lo, node_hi, node_hmax, pos, mass, h, soft, tab,
-              acc, pot, bx, by, bz, bm, bax, bay, baz, bp):
+              acc, pot, bx, by, bz, bm):
     """Direct sum of the cell pair (A, B), mutual (A == B: the pairs inside A).
 
-    A pair whose boxes are at least max(h) apart (always, without softening) takes a
-    Newtonian loop over B's particles gathered into contiguous scratch arrays, with
-    B's sums in scratch too and no branch, so that it vectorises (a strided, branchy
-    loop measured 20 ns per particle pair; see the benchmark for this one)."""
-    fa = first[A]
-    ea = fa + count[A]
-    fb = first[B]
-    nb = count[B]
-    same = A == B
+    A pair whose boxes are at least max(h) apart (always, without softening) is
+    Newtonian: each side's particles take the field of the other side's, gathered
+    into contiguous scratch, in branch-free rows that vectorise.  Each particle pair
+    is then evaluated twice (once per direction, the same ``r2`` and ``1/r``, so the
+    pair's forces still cancel to round-off), which is faster than one mutual
+    scalar loop: 7.7 against 9.8 ns per particle pair at N = 1e5 (Plummer, leaves of
+    13 particles on average, 1 thread; the mutual loop with scatter stores to the
+    second side did not vectorise profitably, 11 ns)."""
     if soft:
+        same = A == B
         gap2 = 0.0
         for d in range(3):
             g = max(0.0, max(node_lo[A, d] - node_hi[B, d], node_lo[B, d] - node_hi[A, d]))
             gap2 += g * g
         hm = max(node_hmax[A], node_hmax[B])
         if same or gap2 < hm * hm:
-            _p2p_soft(fa, ea, fb, fb + nb, same, pos, mass, h, tab, acc, pot)
+            fa = first[A]
+            fb = first[B]
+            _p2p_soft(fa, fa + count[A], fb, fb + count[B], same, pos, mass, h, tab, acc,
+                      pot)
             return
-    for j in range(nb):
-        bx[j] = pos[fb + j, 0]
-        by[j] = pos[fb + j, 1]
-        bz[j] = pos[fb + j, 2]
-        bm[j] = mass[fb + j]
-        bax[j] = 0.0
-        bay[j] = 0.0
-        baz[j] = 0.0
-        bp[j] = 0.0
-    for i in range(fa, ea):
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        zi = pos[i, 2]
-        mi = mass[i]
-        ax = 0.0
-        ay = 0.0
-        az = 0.0
-        p = 0.0
-        for j in range(i - fa + 1 if same else 0, nb):
-            dx = xi - bx[j]
-            dy = yi - by[j]
-            dz = zi - bz[j]
-            r2 = dx * dx + dy * dy + dz * dz
-            # coincident particles (same leaf only) exert nothing on each other
-            ir = 1.0 / np.sqrt(r2) if r2 > 0.0 else 0.0
-            ir3 = ir * ir * ir
-            mjF = bm[j] * ir3
-            miF = mi * ir3
-            ax -= mjF * dx
-            ay -= mjF * dy
-            az -= mjF * dz
-            p -= bm[j] * ir
-            bax[j] += miF * dx
-            bay[j] += miF * dy
-            baz[j] += miF * dz
-            bp[j] -= mi * ir
-        acc[i, 0] += ax
-        acc[i, 1] += ay
-        acc[i, 2] += az
-        pot[i] += p
-    for j in range(nb):
-        acc[fb + j, 0] += bax[j]
-        acc[fb + j, 1] += bay[j]
-        acc[fb + j, 2] += baz[j]
-        pot[fb + j] += bp[j]
+    _p2p_newton(A, B, first, count, pos, mass, acc, pot, bx, by, bz, bm)
+    if A != B:
+        _p2p_newton(B, A, first, count, pos, mass, acc, pot, bx, by, bz, bm)
 
 
+# Columns of the walk's packed node rows (``_walk_nodes``): one 64-byte row per node,
+# so that a decision touches one cache line per node instead of one per array (com,
+# radius, hmax, counts, children: a decision cost 66 ns at N = 1e5, 1 thread, most of
+# it cache misses).
+_NX, _NY, _NZ, _NR, _NH, _NLEAF, _NCF, _NCC = range(8)
+
+
+def _walk_nodes(tree, ncrit):
+    """(n, 8) float rows: com, radius, hmax, walk leaf (1.0: no children or at most
+    ``ncrit`` particles), first child, number of children (exact as floats)."""
+    nodes = np.empty((tree.n_nodes, 8))
+    nodes[:, 0:3] = tree.node_com
+    nodes[:, _NR] = tree.node_radius
+    nodes[:, _NH] = tree.node_hmax
+    nodes[:, _NLEAF] = (tree.node_child_count == 0) | (tree.node_count <= ncrit)
+    nodes[:, _NCF] = tree.node_child_first
+    nodes[:, _NCC] = tree.node_child_count
+    return nodes
 
 
 @njit(cache=True, inline="always")
-def _decide(A, B, child_count, count, com, radius, hmax, theta2, soft, ncrit):
+def _decide(A, B, nodes, theta2, soft):
     """The walk's decision for a pair: 0 accept (M2L), 1 direct sum (P2P), 2 split
     A into its children, 3 split B, 4 split a cell paired with itself."""
-    leafA = child_count[A] == 0 or count[A] <= ncrit
+    leafA = nodes[A, _NLEAF] != 0.0
     if A == B:
         return 1 if leafA else 4
-    dx = com[A, 0] - com[B, 0]
-    dy = com[A, 1] - com[B, 1]
-    dz = com[A, 2] - com[B, 2]
+    dx = nodes[A, 0] - nodes[B, 0]
+    dy = nodes[A, 1] - nodes[B, 1]
+    dz = nodes[A, 2] - nodes[B, 2]
     d2 = dx * dx + dy * dy + dz * dz
-    s = radius[A] + radius[B]
+    rA = nodes[A, _NR]
+    rB = nodes[B, _NR]
+    s = rA + rB
     accept = s * s < theta2 * d2
     if accept and soft:
-        accept = np.sqrt(d2) - s >= max(hmax[A], hmax[B])
+        accept = np.sqrt(d2) - s >= max(nodes[A, _NH], nodes[B, _NH])
     if accept:
         return 0
-    leafB = child_count[B] == 0 or count[B] <= ncrit
+    leafB = nodes[B, _NLEAF] != 0.0
     if leafA and leafB:
         return 1
-    if leafB or (not leafA and radius[A] >= radius[B]):
+    if leafB or (not leafA and rA >= rB):
         return 2
     return 3
 
 
 @njit(cache=True)
-def _seed_pairs(child_first, child_count, count, com, radius, hmax, theta, soft, ncrit,
-                target):
+def _seed_pairs(child_first, child_count, nodes, theta, soft, target):
     """Expand (root, root) breadth-first, splitting the pairs the walk would split,
     until there are at least ``target`` pairs (or none splits): the walk's seeds."""
     pairs = np.zeros((1, 2), dtype=np.int64)
@@ -1026,8 +1098,7 @@ def _seed_pairs(child_first, child_count, count, com, radius, hmax, theta, soft,
             break
         k = 0
         for q in range(n):
-            c = _decide(pairs[q, 0], pairs[q, 1], child_count, count, com, radius, hmax,
-                        theta2, soft, ncrit)
+            c = _decide(pairs[q, 0], pairs[q, 1], nodes, theta2, soft)
             if c == 2:
                 k += child_count[pairs[q, 0]]
             elif c == 3:
@@ -1044,7 +1115,7 @@ def _seed_pairs(child_first, child_count, count, com, radius, hmax, theta, soft,
         for q in range(n):
             A = pairs[q, 0]
             B = pairs[q, 1]
-            c = _decide(A, B, child_count, count, com, radius, hmax, theta2, soft, ncrit)
+            c = _decide(A, B, nodes, theta2, soft)
             if c == 2:
                 for a in range(child_first[A], child_first[A] + child_count[A]):
                     new[k, 0] = a
@@ -1072,12 +1143,12 @@ def _seed_pairs(child_first, child_count, count, com, radius, hmax, theta, soft,
 
 
 @njit(cache=True)
-def _walk_eval(seeds, lo, hi, child_first, child_count, first, count, com, radius, hmax,
-               node_lo, node_hi, mom, pos, mass, h, theta, soft, tab, ncrit, order, depth,
-               C, acc, pot, stats):
+def _walk_eval(seeds, lo, hi, nodes, first, count, node_lo, node_hi, hmax, mom, pos, mass,
+               h, theta, soft, tab, order, depth, nmax, C, acc, pot, stats):
     """The dual-tree walk from the pairs ``seeds[lo:hi]``, evaluating each interaction
     as it is found: M2L into the field tensors ``C``, P2P into ``acc`` and ``pot``.
     ``stats`` gets the numbers of M2L pairs, P2P cell pairs and P2P particle pairs.
+    ``nodes`` are the packed rows of ``_walk_nodes``; ``nmax`` the largest walk leaf.
 
     Fused walk and evaluation (no interaction lists): the pair's data is in cache
     when it is evaluated, and no list of ~50 pairs per particle is stored."""
@@ -1085,18 +1156,10 @@ def _walk_eval(seeds, lo, hi, child_first, child_count, first, count, com, radiu
     # a pair at tree depths (la, lb) is popped after at most 36 (a cell with itself)
     # or 8 pushes per level of la + lb
     stack = np.empty((36 * (2 * depth + 4), 2), dtype=np.int64)
-    nmax = 1
-    for n in range(count.shape[0]):
-        if child_count[n] == 0 or count[n] <= ncrit:
-            nmax = max(nmax, count[n])
     bx = np.empty(nmax)
     by = np.empty(nmax)
     bz = np.empty(nmax)
     bm = np.empty(nmax)
-    bax = np.empty(nmax)
-    bay = np.empty(nmax)
-    baz = np.empty(nmax)
-    bp = np.empty(nmax)
     n_m2l = 0
     n_p2p = 0
     n_pp = 0
@@ -1108,28 +1171,30 @@ def _walk_eval(seeds, lo, hi, child_first, child_count, first, count, com, radiu
             top -= 1
             A = stack[top, 0]
             B = stack[top, 1]
-            c = _decide(A, B, child_count, count, com, radius, hmax, theta2, soft, ncrit)
+            c = _decide(A, B, nodes, theta2, soft)
             if c == 0:
-                _m2l_pair(A, B, com, mom, order, C)
+                _m2l_pair(A, B, nodes, mom, order, C)
                 n_m2l += 1
             elif c == 1:
                 _p2p_pair(A, B, first, count, node_lo, node_hi, hmax, pos, mass, h, soft,
-                          tab, acc, pot, bx, by, bz, bm, bax, bay, baz, bp)
+                          tab, acc, pot, bx, by, bz, bm)
                 n_p2p += 1
                 n_pp += count[A] * (count[A] - 1) // 2 if A == B else count[A] * count[B]
             elif c == 2:
-                for a in range(child_first[A], child_first[A] + child_count[A]):
+                cf = np.int64(nodes[A, _NCF])
+                for a in range(cf, cf + np.int64(nodes[A, _NCC])):
                     stack[top, 0] = a
                     stack[top, 1] = B
                     top += 1
             elif c == 3:
-                for b in range(child_first[B], child_first[B] + child_count[B]):
+                cf = np.int64(nodes[B, _NCF])
+                for b in range(cf, cf + np.int64(nodes[B, _NCC])):
                     stack[top, 0] = A
                     stack[top, 1] = b
                     top += 1
             else:
-                cf = child_first[A]
-                cc = child_count[A]
+                cf = np.int64(nodes[A, _NCF])
+                cc = np.int64(nodes[A, _NCC])
                 for i in range(cc):
                     for j in range(i, cc):
                         stack[top, 0] = cf + i
@@ -1141,14 +1206,14 @@ def _walk_eval(seeds, lo, hi, child_first, child_count, first, count, com, radiu
 
 
 @njit(cache=True, parallel=True)
-def _walk_eval_parallel(seeds, bounds, child_first, child_count, first, count, com, radius,
-                        hmax, node_lo, node_hi, mom, pos, mass, h, theta, soft, tab, ncrit,
-                        order, depth, Cs, accs, pots, stats):
+def _walk_eval_parallel(seeds, bounds, nodes, first, count, node_lo, node_hi, hmax, mom,
+                        pos, mass, h, theta, soft, tab, order, depth, nmax, Cs, accs, pots,
+                        stats):
     for tt in prange(bounds.shape[0] - 1):
         t = np.int64(tt)
-        _walk_eval(seeds, bounds[t], bounds[t + 1], child_first, child_count, first, count,
-                   com, radius, hmax, node_lo, node_hi, mom, pos, mass, h, theta, soft, tab,
-                   ncrit, order, depth, Cs[t], accs[t], pots[t], stats[t])
+        _walk_eval(seeds, bounds[t], bounds[t + 1], nodes, first, count, node_lo, node_hi,
+                   hmax, mom, pos, mass, h, theta, soft, tab, order, depth, nmax, Cs[t],
+                   accs[t], pots[t], stats[t])
 
 
 @njit(cache=True, parallel=True)
@@ -1305,17 +1370,18 @@ def gravity(tree, *, theta: float = 0.5, order: int = 2, softening: str = "none"
     # slow chunk is absorbed, each with private accumulators summed in chunk order
     # (deterministic for a given thread count).
     nchunk = 2 * T if T > 1 else 1
-    seeds = _seed_pairs(tree.node_child_first, tree.node_child_count, tree.node_count,
-                        tree.node_com, tree.node_radius, tree.node_hmax, theta, soft, ncrit,
+    nodes = _walk_nodes(tree, ncrit)
+    walk_leaf = nodes[:, _NLEAF] != 0.0
+    nmax = int(tree.node_count[walk_leaf].max())
+    seeds = _seed_pairs(tree.node_child_first, tree.node_child_count, nodes, theta, soft,
                         32 * nchunk if T > 1 else 1)
     seeds = np.ascontiguousarray(np.concatenate([seeds[k::nchunk] for k in range(nchunk)]))
     counts = np.array([(seeds.shape[0] - k + nchunk - 1) // nchunk for k in range(nchunk)])
     bounds = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
     stats = np.zeros((nchunk, 3), dtype=np.int64)
-    walk_args = (tree.node_child_first, tree.node_child_count, tree.node_first,
-                 tree.node_count, tree.node_com, tree.node_radius, tree.node_hmax,
-                 tree.node_lo, tree.node_hi, mom, tree.pos, tree.mass, tree.h, theta, soft,
-                 tab, ncrit, order, tree.depth)
+    walk_args = (nodes, tree.node_first, tree.node_count, tree.node_lo, tree.node_hi,
+                 tree.node_hmax, mom, tree.pos, tree.mass, tree.h, theta, soft, tab, order,
+                 tree.depth, nmax)
     t2 = time.perf_counter()
     times["seeds"] = t2 - t1
     if T > 1:

@@ -103,6 +103,24 @@ def test_two_particles_exact():
         assert res.potential_energy == pytest.approx(-G * 6.0 / r, rel=1e-14)
 
 
+
+@pytest.mark.parametrize("N", [1, 2, 3, 17, 65])
+def test_coincident_particles_and_awkward_sizes(N):
+    """The vectorised P2P rows (masked inside a leaf) at awkward sizes, with every
+    particle doubled at the same position: twins exert nothing on each other (as in
+    the direct sum), no inf/NaN, and theta = 0 is the exact sum to round-off."""
+    rng = np.random.default_rng(N)
+    pos = rng.normal(size=(N, 3))
+    pos = np.concatenate([pos, pos])
+    mass = rng.uniform(0.5, 2.0, 2 * N)
+    tree = build_tree(pos, mass, None, bucket_size=4)
+    ref = grav.gravity_direct(tree.pos, tree.mass)
+    res = grav.gravity(tree, theta=0.0, order=2, ncrit=5)
+    assert np.isfinite(res.acc).all() and np.isfinite(res.pot).all()
+    scale = np.abs(ref.acc).max() if N > 1 else 1.0
+    assert np.abs(res.acc - ref.acc).max() <= 1e-12 * scale
+    np.testing.assert_allclose(res.pot, ref.pot, rtol=1e-12, atol=0.0)
+
 # -- the direct sum against analytic fields ------------------------------------------
 
 def test_direct_uniform_sphere_interior_field():
