@@ -92,11 +92,17 @@ boundary.periodic_z = yes
     startup = time.perf_counter() - t0
     nbrs = float(np.diff(sim.neighbours[0]).mean())
     sim.phases.seconds.clear()
+    load = os.getloadavg()[0]
     t0 = time.perf_counter()
+    c0 = time.process_time()
     for _ in range(steps):
         sim.advance(sim.next_dt([1e30]))
     wall = time.perf_counter() - t0
+    # CPU time of the process (all threads): on a shared machine the 1-thread figure
+    # to trust, since other jobs' time slices do not count in it
+    cpu = time.process_time() - c0
     return {"n": p.n, "threads": threads, "steps": steps, "seconds_per_step": wall / steps,
+            "cpu_seconds_per_step": cpu / steps, "load_average": load,
             "particle_steps_per_second": p.n * steps / wall, "startup_seconds": startup,
             "neighbours_listed": nbrs, "phases": {k: v / steps for k, v in sim.phases.seconds.items()}}
 
@@ -169,17 +175,17 @@ def main(argv=None):
     if not args.skip_throughput:
         rows = []
         print("3D step, cubic spline eta 1.2, jittered lattice (compile time apart)")
-        print(f"{'N':>9} {'thr':>3} {'s/step':>8} {'p-steps/s':>10} {'per core':>10} "
-              f"{'nbrs':>5} {'startup s':>9}  phases (s/step)")
+        print(f"{'N':>9} {'thr':>3} {'s/step':>8} {'cpu s':>7} {'p-steps/s':>10} {'per core':>10} "
+              f"{'nbrs':>5} {'startup s':>9} {'load':>5}  phases (wall s/step)")
         for n in [int(float(s)) for s in args.sizes.split(",")]:
             for threads in [int(t) for t in args.threads.split(",")]:
                 r = throughput(n, threads, args.steps)
                 rows.append(r)
                 phases = " ".join(f"{k} {v:.3f}" for k, v in r["phases"].items())
                 print(f"{r['n']:9d} {threads:3d} {r['seconds_per_step']:8.3f} "
-                      f"{r['particle_steps_per_second']:10.3e} "
+                      f"{r['cpu_seconds_per_step']:7.3f} {r['particle_steps_per_second']:10.3e} "
                       f"{r['particle_steps_per_second'] / threads:10.3e} {r['neighbours_listed']:5.1f} "
-                      f"{r['startup_seconds']:9.2f}  {phases}", flush=True)
+                      f"{r['startup_seconds']:9.2f} {r['load_average']:5.1f}  {phases}", flush=True)
         out["throughput"] = rows
     if not args.skip_sod:
         rows = []

@@ -27,6 +27,8 @@ follows eq. 8 once per step.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from flecsph.core.compose import generate_module
@@ -76,12 +78,32 @@ r2 += dx$ * dx$"""
 def _insert_pairs(body: str) -> str:
     out = []
     for line in body.splitlines():
-        if line.strip() == "%PAIR%":
+        if line.strip() in ("%PAIR%", "%PAIRPK%"):
             indent = line[: len(line) - len(line.lstrip())]
-            out.extend(indent + p for p in _PAIR.splitlines())
+            pair = _PAIR if line.strip() == "%PAIR%" else _PAIR.replace("x[b, $]", "pk[b, $]")
+            out.extend(indent + p for p in pair.splitlines())
         else:
             out.append(line)
     return "\n".join(out)
+
+
+# The force loop reads its neighbour's values from one packed row per particle,
+# ``pk[b] = (x, v, then the scalars below)``, 2D + 10 doubles (128 bytes, two cache
+# lines, in 3D), instead of from 14 arrays: the neighbours of a particle come in runs
+# of a few consecutive particles (a leaf), so each array's cache line was mostly
+# fetched for one or two values.  Measured at 1e5 in 3D, 57 listed neighbours, one
+# thread: the loads alone (the loop with trivial arithmetic) took 0.11 of the
+# loop's 0.19 s.  The packing is part of the loop's first (per-particle) pass.
+_PACKED = ("h", "m", "pt", "c", "rho", "alpha", "hinv", "gfac", "P", "u")
+
+
+def _pack_neighbour_loads(body: str, dim: int) -> str:
+    """The force loop's ``name[b]`` loads as ``pk[b, column]``, and the packing lines."""
+    for k, name in enumerate(_PACKED):
+        body = re.sub(rf"\b{name}\[b\]", f"pk[b, {2 * dim + k}]", body)
+    body = re.sub(r"\bv\[b, \$\]", "pk[b, D + $]", body)
+    pack = "\n".join(f"        pk[a, {2 * dim + k}] = {name}[a]" for k, name in enumerate(_PACKED))
+    return body.replace("%PACK%", pack)
 
 
 _HEADER = '''
@@ -198,13 +220,17 @@ def eos(rho, u, eargs, P, c):
 _FORCES = '''
 @numba.njit(cache=True, parallel=%PARALLEL%)
 def forces(x, v, u, m, h, rho, P, c, omega, alpha, off, nbr, box, sigma, kargs, vargs, fargs,
-           cond, acc, dudt, vsig, divv, hinv, gfac, pt):
+           cond, acc, dudt, vsig, divv, hinv, gfac, pt, pk):
     n = x.shape[0]
-    # per-particle factors once, not per pair: 1/h, sigma / h^(D+1), P/(Omega rho^2)
+    # per-particle factors once, not per pair: 1/h, sigma / h^(D+1), P/(Omega rho^2);
+    # and every neighbour-side value packed in one row per particle (see _PACKED)
     for a in prange(n):
         hinv[a] = 1.0 / h[a]
         gfac[a] = sigma * hinv[a] ** (D + 1)
         pt[a] = _pterm(P[a], rho[a], omega[a], fargs)
+        pk[a, $] = x[a, $]
+        pk[a, D + $] = v[a, $]
+%PACK%
     for a in prange(n):
         ha = h[a]
         pa = pt[a]
@@ -216,7 +242,7 @@ def forces(x, v, u, m, h, rho, P, c, omega, alpha, off, nbr, box, sigma, kargs, 
             b = nbr[j]
             if b == a:
                 continue
-            %PAIR%
+            %PAIRPK%
             hb = h[b]
             if r2 >= ha * ha and r2 >= hb * hb:
                 continue
@@ -367,7 +393,13 @@ class SPHLoops:
     def forces(self, x, v, u, m, h, rho, P, c, omega, alpha, off, nbr, box, acc, dudt, vsig, divv):
         n = x.shape[0]
         if self._scratch is None or self._scratch[0].shape[0] != n:
-            self._scratch = (np.empty(n), np.empty(n), np.empty(n))
+            # kept between calls: the first write to fresh pages is slow here (see
+            # core/traversal.py); the packed rows start on a 64-byte boundary
+            width = 2 * self.dim + len(_PACKED)
+            flat = np.empty(n * width + 8)
+            skip = (-flat.ctypes.data % 64) // 8
+            packed = flat[skip:skip + n * width].reshape(n, width)
+            self._scratch = (np.empty(n), np.empty(n), np.empty(n), packed)
         self.module.forces(x, v, u, m, h, rho, P, c, omega, alpha, off, nbr, box, self.sigma,
                            self.kargs, self.vargs, self.fargs, self.conductivity, acc, dudt, vsig,
                            divv, *self._scratch)
@@ -389,14 +421,15 @@ def compose_loops(kernel, eos, viscosity, formulation, dim: int, periodic, paral
     if energy not in ("internal", "total"):
         raise ValueError(f"energy must be 'internal' or 'total', not {energy!r}")
     energy_src = _ENERGY_INTERNAL if energy == "internal" else _ENERGY_TOTAL
-    body = _HEADER + (_DENSITY_GATHER if grad_h else _DENSITY_SYMMETRIC) + _EOS_LOOP + _FORCES
+    forces = _FORCES.replace("%GRADIENTS%", gradients).replace("%VISCOSITY%", visc)
+    forces = forces.replace("%ENERGY%", energy_src)
+    conduct = float(getattr(formulation.params, "conductivity", 0.0)) > 0.0
+    forces = forces.replace("%CONDUCTIVITY%", _CONDUCTIVITY_ON if conduct else "")
+    forces = _pack_neighbour_loads(forces, dim)
+    body = _HEADER + (_DENSITY_GATHER if grad_h else _DENSITY_SYMMETRIC) + _EOS_LOOP + forces
     switch = viscosity.active and viscosity.switch
     if switch:  # compiled only for a viscosity with a per-particle switch
         body += _GRADIENTS_LOOP.replace("%CURL%", _CURL[dim]) + _SWITCH_LOOP
-    conduct = float(getattr(formulation.params, "conductivity", 0.0)) > 0.0
-    body = body.replace("%CONDUCTIVITY%", _CONDUCTIVITY_ON if conduct else "")
-    body = body.replace("%GRADIENTS%", gradients).replace("%VISCOSITY%", visc)
-    body = body.replace("%ENERGY%", energy_src)
     body = body.replace("%DIM%", str(dim)).replace("%PARALLEL%", str(bool(parallel)))
     source = _expand(_insert_pairs(body), dim, periodic)
     tag = f"sph{dim}d"

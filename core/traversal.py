@@ -29,13 +29,17 @@ floating-point operations as the pair test, on the particles' own coordinates (t
 boxes are the particles' min/max, and rounding is monotonic), so pruning never drops
 a pair the exact test would keep.
 
-``numbering="original"`` runs two passes (count, then fill), which give compact CSR
-lists without per-thread buffers.  ``numbering="tree"`` (the driver's) runs one: a
-cheap bound per group (walk and box filter only: sub-group particles x candidates),
-then blocks of groups searched into per-group slots of a pool of that size and
-compacted in order (rows are in sorted order, so the blocks concatenate).  At
-N = 1e6 in 3D, 57 neighbours, one thread, this and a vectorising minimum image took
-the driver's periodic lattice from 4.5 to 2.2-2.5 s.
+One search pass serves both numberings: the groups are cut into chunks of
+consecutive groups, searched in parallel (dynamic scheduling), each chunk writing
+its rows one after the other into its own part of a pool sized from the pairs per
+particle of the last search (a chunk that runs out of room stops at a group
+boundary and continues in a further round); the rows are then copied to their CSR
+places (``numbering="original"``: row ``tree.order[s]`` for sorted particle ``s``).
+A sub-group none of whose candidate pairs can be more than half a periodic box
+apart on an axis skips the minimum image there, bit for bit the same test.  At
+N = 1e6 in 3D, 57 neighbours, one thread, this took the driver's periodic lattice
+from 2.3-2.4 s (bounds per group, then per-group slots and compaction; two passes
+for the original numbering) to 1.4 s; at 1e5 from 0.20 to 0.134 s.
 
 Public API
 ----------
@@ -65,6 +69,8 @@ of threads.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 from numba import njit, prange, set_parallel_chunksize
 
@@ -72,12 +78,22 @@ from .tree import Tree, build_tree, wrap_positions, _normalise_box, _normalise_p
 
 __all__ = ["neighbour_lists", "neighbour_lists_direct", "find_groups"]
 
-_GROUP_CHUNK = 8
-# Smallest N searched in parallel (at ~3 us per particle, 4096 particles are ~10 ms).
+# Smallest N searched in parallel (at ~2 us per particle, 4096 particles are ~8 ms).
 PARALLEL_MIN_PARTICLES = 4096
-# Candidate pairs per block of the tree numbering's single pass (the pool's size:
-# 64 MB of int32; ~36000 particles at ~460 candidates per particle).
-_POOL_PAIRS = 1 << 24
+# Particles per chunk of the parallel search (a chunk is the unit of dynamic
+# scheduling: ~4 ms of work, so a thread descheduled on a busy machine delays the
+# end by about that much).
+_CHUNK_PARTICLES = 2048
+# Most pairs the first round's pool holds (1 GB of int32); later rounds grow it.
+_POOL_PAIRS = 1 << 28
+# Pairs per particle of the last search: the first round sizes the pool from it
+# (the output never depends on it, only how often a chunk runs out of room).
+_PAIRS_HINT = [64.0]
+# The pool is kept for the next call of the same thread (per thread: two threads may
+# search at once).  Fresh memory is expensive here: the first write to a newly
+# mapped page costs about 1 ns per byte on this machine (a VM that hands freed pages
+# back to its host), 0.2-0.3 s per step for the pool at N = 1e6.
+_SCRATCH = threading.local()
 
 
 # ---------------------------------------------------------------------------
@@ -152,63 +168,51 @@ def _walk(g, group_lo, group_hi, group_hmax, node_lo, node_hi, node_hmax, child_
 
 
 @njit(cache=True)
-def _scan(a, pos, h, cx, cy, cz, ch, cb, m, periodic, length, mask, buf, fill):
-    """Test particle ``a`` against the ``m`` gathered candidates; return the number of
-    neighbours and, if ``fill``, write their sorted indices into ``buf``.
+def _scan(a, pos, h, cx, cy, cz, ch, ci, m, wrap, length, mask, out, o0):
+    """Test particle ``a`` against the ``m`` gathered candidates and write the output
+    indices ``ci`` of its neighbours into ``out[o0:]``; return their number.
+    ``out`` needs room for ``m`` entries from ``o0`` (the compaction stores every
+    candidate and advances past the kept ones).
 
     Measured choices (3D, 50 neighbours, one thread): one loop per dimension with
     the coordinates in scalars (a loop over axes is not unrolled when D is a
     run-time value: 2.9 against 1.75 ns per test); a test loop that only writes the
-    comparison (count, or a 0/1 mask), which vectorises, and for the fill a separate
-    branch-free compaction of the mask (1.4 ns per candidate against 2.8 ns for
-    testing and storing in one loop, and 2.3 ns for a branchy compaction; skipping
-    blocks of 16 candidates without a neighbour was slower still).
+    comparison as a 0/1 mask, which vectorises, then a separate branch-free
+    compaction of the mask straight into the output (1.4 ns per candidate against
+    2.8 ns for testing and storing in one loop, and 2.3 ns for a branchy
+    compaction; skipping blocks of 16 candidates without a neighbour was slower
+    still).
 
     The minimum image enters as ``|dx| -> min(|dx|, L - |dx|)``: the same value up
     to sign as the selects ``dx - L if dx > L/2``, ``dx + L if dx < -L/2`` (both
     are one rounding of ``L - |dx|``, and rounding is monotonic, so the min picks
     the wrapped value exactly when the select would), in two vector operations per
-    axis; a non-periodic axis gets ``L = inf``.  A run-time periodic flag in the
-    loop (the former ``if periodic`` selects) kept it from vectorising: 2x slower
-    per candidate on periodic boxes.
+    axis; an axis that needs no image gets ``L = inf``.  A run-time periodic flag
+    in the loop (the former ``if periodic`` selects) kept it from vectorising: 2x
+    slower per candidate on periodic boxes.  ``wrap[d]`` is false when no pair of
+    this sub-group and its candidates can be more than ``L/2`` apart on axis ``d``
+    (see ``_group_rows``): then ``min(|dx|, L - |dx|) = |dx|`` bit for bit, and a
+    sub-group with no axis to wrap takes the plain loop (most sub-groups of a
+    periodic box: 6 operations fewer per candidate in 3D).
     """
     D = pos.shape[1]
     ha = h[a]
-    o = 0
     xa = pos[a, 0]
-    anyp = False
+    anyw = False
     for d in range(D):
-        anyp = anyp or periodic[d]
-    l0 = length[0] if periodic[0] else np.inf
+        anyw = anyw or wrap[d]
+    l0 = length[0] if wrap[0] else np.inf
     if D == 3:
         ya = pos[a, 1]
         za = pos[a, 2]
-        l1 = length[1] if periodic[1] else np.inf
-        l2 = length[2] if periodic[2] else np.inf
-        if not anyp:
-            if fill:
-                for j in range(m):
-                    hb = max(ha, ch[j])
-                    dx = xa - cx[j]
-                    dy = ya - cy[j]
-                    dz = za - cz[j]
-                    mask[j] = dx * dx + dy * dy + dz * dz < hb * hb
-            else:
-                for j in range(m):
-                    hb = max(ha, ch[j])
-                    dx = xa - cx[j]
-                    dy = ya - cy[j]
-                    dz = za - cz[j]
-                    o += dx * dx + dy * dy + dz * dz < hb * hb
-        elif fill:
+        l1 = length[1] if wrap[1] else np.inf
+        l2 = length[2] if wrap[2] else np.inf
+        if not anyw:
             for j in range(m):
                 hb = max(ha, ch[j])
-                dx = abs(xa - cx[j])
-                dy = abs(ya - cy[j])
-                dz = abs(za - cz[j])
-                dx = min(dx, l0 - dx)
-                dy = min(dy, l1 - dy)
-                dz = min(dz, l2 - dz)
+                dx = xa - cx[j]
+                dy = ya - cy[j]
+                dz = za - cz[j]
                 mask[j] = dx * dx + dy * dy + dz * dz < hb * hb
         else:
             for j in range(m):
@@ -219,62 +223,42 @@ def _scan(a, pos, h, cx, cy, cz, ch, cb, m, periodic, length, mask, buf, fill):
                 dx = min(dx, l0 - dx)
                 dy = min(dy, l1 - dy)
                 dz = min(dz, l2 - dz)
-                o += dx * dx + dy * dy + dz * dz < hb * hb
+                mask[j] = dx * dx + dy * dy + dz * dz < hb * hb
     elif D == 2:
         ya = pos[a, 1]
-        l1 = length[1] if periodic[1] else np.inf
-        if fill:
-            for j in range(m):
-                hb = max(ha, ch[j])
-                dx = abs(xa - cx[j])
-                dy = abs(ya - cy[j])
-                dx = min(dx, l0 - dx)
-                dy = min(dy, l1 - dy)
-                mask[j] = dx * dx + dy * dy < hb * hb
-        else:
-            for j in range(m):
-                hb = max(ha, ch[j])
-                dx = abs(xa - cx[j])
-                dy = abs(ya - cy[j])
-                dx = min(dx, l0 - dx)
-                dy = min(dy, l1 - dy)
-                o += dx * dx + dy * dy < hb * hb
-    else:
-        if fill:
-            for j in range(m):
-                hb = max(ha, ch[j])
-                dx = abs(xa - cx[j])
-                dx = min(dx, l0 - dx)
-                mask[j] = dx * dx < hb * hb
-        else:
-            for j in range(m):
-                hb = max(ha, ch[j])
-                dx = abs(xa - cx[j])
-                dx = min(dx, l0 - dx)
-                o += dx * dx < hb * hb
-    if fill:
+        l1 = length[1] if wrap[1] else np.inf
         for j in range(m):
-            buf[o] = cb[j]
-            o += mask[j]
+            hb = max(ha, ch[j])
+            dx = abs(xa - cx[j])
+            dy = abs(ya - cy[j])
+            dx = min(dx, l0 - dx)
+            dy = min(dy, l1 - dy)
+            mask[j] = dx * dx + dy * dy < hb * hb
+    else:
+        for j in range(m):
+            hb = max(ha, ch[j])
+            dx = abs(xa - cx[j])
+            dx = min(dx, l0 - dx)
+            mask[j] = dx * dx < hb * hb
+    o = 0
+    for j in range(m):
+        out[o0 + o] = ci[j]
+        o += mask[j]
     return o
 
 
 @njit(cache=True)
-def _group_pass(g, group_first, group_count, group_lo, group_hi, group_hmax, pos, h,
+def _group_rows(g, group_first, group_count, group_lo, group_hi, group_hmax, pos, h,
                 node_first, node_count, node_parent, node_lo, node_hi, node_hmax,
-                child_first, child_count, periodic, length, stack_size, nsub, fill, offsets,
-                row_of, index_of, out, sort_rows, counts, bound=False, pool_base=-1):
-    """Count (into ``counts``) or, with ``fill``, write (row ``row_of[a]`` of ``out``)
-    the neighbours of the particles of group ``g``; ``index_of`` maps sorted to output
-    indices.  Scratch is allocated here, per group: each thread writes only its own
-    group's rows.
-
-    The single pass (``pool_base >= 0``, with ``fill``) writes the rows of the
-    group's particles one after the other into ``out`` from ``pool_base`` and their
-    lengths into ``counts[a]``; ``bound`` only returns the number of candidate pairs
-    (sum over sub-groups of particles x candidates), an upper bound on the number
-    of pairs the group lists, without gathering or testing anything.  Returns the
-    number of pairs written (or the bound)."""
+                child_first, child_count, periodic, length, stack_size, nsub, index_of,
+                identity, sort_keys, pool, o, end, counts, src):
+    """Write the rows of the particles of group ``g`` into ``pool`` from ``o`` on, one
+    after the other: row of sorted particle ``a`` at ``src[a]``, length ``counts[a]``,
+    entries ``index_of[b]`` (``b`` itself if ``identity``), ascending by output index
+    if ``sort_keys``.  Returns the new end of the written part, or -1 when
+    ``pool[o:end]`` may be too small (the caller gives the group more room and
+    runs it again).  Scratch is allocated here, per group: each thread writes only
+    its own group's rows and its own part of the pool."""
     D = pos.shape[1]
     stack = np.empty(stack_size, dtype=np.int64)
     leaves = np.empty(256, dtype=np.int64)
@@ -288,31 +272,29 @@ def _group_pass(g, group_first, group_count, group_lo, group_hi, group_hmax, pos
     # sub-group (consecutive sibling leaves, at most nsub particles): it keeps the
     # listed leaves its box can reach and gathers their particles into contiguous
     # arrays, which each of its particles then tests exactly (vectorised, no
-    # branch).  Measured at 1e5 in 3D, 50 neighbours, both passes, one thread:
-    # a gather per group tested 600 candidates per particle, per leaf 180 (leaves
-    # of ~3 particles: the box filter and gather then dominate) at 3.2 us per
+    # branch).  Measured at 1e5 in 3D, 50 neighbours, one thread: a gather per
+    # group tested 600 candidates per particle, per leaf 180 (leaves of ~3
+    # particles: the box filter and gather then dominate) at 3.2 us per
     # particle, per sub-group of <= 32 at 2.4 us; a box test per particle and
     # leaf was 2x slower than any of these.
     m = 0
     for li in range(nleaf):
         m += node_count[leaves[li]]
-    if bound:
-        m = 0  # no scratch: only the candidate counts are wanted
-    cb = np.empty(m, dtype=np.int64)
-    ci = np.empty(m, dtype=np.int64)
+    cb = np.empty(m if sort_keys else 0, dtype=np.int64)
+    ci = np.empty(m, dtype=pool.dtype)
     cx = np.empty(m)
     cy = np.empty(m if D > 1 else 0)
     cz = np.empty(m if D > 2 else 0)
     ch = np.empty(m)
-    buf = np.empty(m if fill else 0, dtype=np.int64)
-    mask = np.empty(m if fill else 0, dtype=np.uint8)
-    sort_keys = fill and sort_rows
+    mask = np.empty(m, dtype=np.uint8)
+    buf = np.empty(m, dtype=pool.dtype)
     g0 = group_first[g]
     g1 = g0 + group_count[g]
     sub_lo = np.empty(D)
     sub_hi = np.empty(D)
+    reach = np.empty(D)
+    wrap = np.zeros(3, dtype=np.bool_)
     si = 0
-    written = 0
     while si < nleaf:
         s = leaves[si]
         if node_first[s] < g0 or node_first[s] >= g1:
@@ -340,141 +322,136 @@ def _group_pass(g, group_first, group_count, group_lo, group_hi, group_hmax, pos
                 sub_hi[d] = max(sub_hi[d], node_hi[t, d])
             sj += 1
         si = sj
+        for d in range(D):
+            reach[d] = 0.0
         ms = 0
         for li in range(nleaf):
             n = leaves[li]
             H = max(hs, node_hmax[n])
             if _box_gap2_sub(sub_lo, sub_hi, node_lo, node_hi, n, periodic, length) >= H * H:
                 continue
-            if bound:
-                ms += node_count[n]
-                continue
-            for b in range(node_first[n], node_first[n] + node_count[n]):
-                # to sort by output index, pack it above the sorted index (N < 2**31)
-                cb[ms] = (index_of[b] << 31) | b if sort_keys else b
-                ms += 1
-        if bound:
-            written += ms * na
-            continue
-        # Sorting the candidates once per sub-group makes every row come out
-        # ascending: cheaper than sorting each row afterwards, and packing keeps
-        # the gather below in cache (a lookup of b by output index missed it).
-        if sort_keys:
-            cb[:ms].sort()
-        for j in range(ms):
+            # the largest raw |x_a - x_b| this leaf can give on each axis: each
+            # difference is at most its box bound, and rounding is monotonic
+            for d in range(D):
+                reach[d] = max(reach[d], max(sub_hi[d] - node_lo[n, d], node_hi[n, d] - sub_lo[d]))
             if sort_keys:
+                # to sort by output index, pack it above the sorted index (N < 2**31)
+                for b in range(node_first[n], node_first[n] + node_count[n]):
+                    cb[ms] = (index_of[b] << 31) | b
+                    ms += 1
+            else:
+                for b in range(node_first[n], node_first[n] + node_count[n]):
+                    ci[ms] = b if identity else index_of[b]
+                    cx[ms] = pos[b, 0]
+                    if D > 1:
+                        cy[ms] = pos[b, 1]
+                    if D > 2:
+                        cz[ms] = pos[b, 2]
+                    ch[ms] = h[b]
+                    ms += 1
+        # no image needed on axis d when every raw |dx| <= reach <= L - reach: then
+        # min(|dx|, L - |dx|) is |dx| itself (monotonic rounding again)
+        for d in range(D):
+            wrap[d] = periodic[d] and not (reach[d] <= length[d] - reach[d])
+        if sort_keys:
+            # Sorting the candidates once per sub-group makes every row come out
+            # ascending: cheaper than sorting each row afterwards, and packing keeps
+            # the gather below in cache (a lookup of b by output index missed it).
+            cb[:ms].sort()
+            for j in range(ms):
                 b = cb[j] & 0x7FFFFFFF
                 ci[j] = cb[j] >> 31
-            else:
-                b = cb[j]
-                ci[j] = index_of[b]
-            cx[j] = pos[b, 0]
-            if D > 1:
-                cy[j] = pos[b, 1]
-            if D > 2:
-                cz[j] = pos[b, 2]
-            ch[j] = h[b]
+                cx[j] = pos[b, 0]
+                if D > 1:
+                    cy[j] = pos[b, 1]
+                if D > 2:
+                    cz[j] = pos[b, 2]
+                ch[j] = h[b]
         for a in range(a0, a0 + na):
-            c = _scan(a, pos, h, cx, cy, cz, ch, ci, np.int64(ms), periodic, length, mask, buf,
-                      fill)
-            if fill:
-                if pool_base >= 0:
-                    o0 = pool_base + written
-                    counts[a] = c
-                else:
-                    o0 = offsets[row_of[a]]
-                for k in range(c):
-                    out[o0 + k] = buf[k]
-            else:
-                counts[a] = c
-            written += c
-    return written
+            if o + ms > end:
+                return -1
+            # through a per-group buffer: compacting straight into the pool made the
+            # search 40-80% slower, by an amount that changed from process to process
+            # (0.18-0.24 against 0.13 s at 1e5: a layout effect of the stores)
+            c = _scan(a, pos, h, cx, cy, cz, ch, ci, np.int64(ms), wrap, length, mask, buf, 0)
+            for k in range(c):
+                pool[o + k] = buf[k]
+            counts[a] = c
+            src[a] = o
+            o += c
+    return o
 
 
 @njit(cache=True, parallel=True)
-def _neighbour_pass_parallel(group_first, group_count, group_lo, group_hi, group_hmax, pos,
+def _rows_parallel(chunk_first, chunk_last, chunk_start, chunk_end, group_first, group_count,
+                   group_lo, group_hi, group_hmax, pos, h, node_first, node_count,
+                   node_parent, node_lo, node_hi, node_hmax, child_first, child_count,
+                   periodic, length, stack_size, nsub, index_of, identity, sort_keys, pool,
+                   counts, src, reached, used):
+    """Chunk ``k`` (consecutive groups ``chunk_first[k]:chunk_last[k]``) writes its rows
+    into ``pool[chunk_start[k]:chunk_end[k]]``; ``reached[k]`` is the first group it
+    could not fit (``chunk_last[k]`` when done), ``used[k]`` the entries written."""
+    for kk in prange(chunk_first.shape[0]):
+        k = np.int64(kk)  # a prange index is uint64: one specialisation of the helper
+        o = chunk_start[k]
+        g = chunk_first[k]
+        while g < chunk_last[k]:
+            o2 = _group_rows(g, group_first, group_count, group_lo, group_hi, group_hmax, pos,
                              h, node_first, node_count, node_parent, node_lo, node_hi,
-                             node_hmax, child_first, child_count, periodic, length,
-                             stack_size, nsub, fill, offsets, row_of, index_of, out,
-                             sort_rows):
-    counts = np.zeros(pos.shape[0] if not fill else 0, dtype=np.int64)
-    for gg in prange(group_first.shape[0]):
-        g = np.int64(gg)  # a prange index is uint64: one specialisation of the helper
-        _group_pass(g, group_first, group_count, group_lo, group_hi, group_hmax, pos, h,
-                    node_first, node_count, node_parent, node_lo, node_hi, node_hmax,
-                    child_first, child_count, periodic, length, stack_size, nsub, fill,
-                    offsets, row_of, index_of, out, sort_rows, counts)
-    return counts
+                             node_hmax, child_first, child_count, periodic, length, stack_size,
+                             nsub, index_of, identity, sort_keys, pool, o, chunk_end[k],
+                             counts, src)
+            if o2 < 0:
+                break
+            o = o2
+            g += 1
+        reached[k] = g
+        used[k] = o - chunk_start[k]
 
 
 @njit(cache=True)
-def _neighbour_pass_serial(group_first, group_count, group_lo, group_hi, group_hmax, pos,
-                           h, node_first, node_count, node_parent, node_lo, node_hi,
-                           node_hmax, child_first, child_count, periodic, length,
-                           stack_size, nsub, fill, offsets, row_of, index_of, out,
-                           sort_rows):
-    counts = np.zeros(pos.shape[0] if not fill else 0, dtype=np.int64)
-    for g in range(group_first.shape[0]):
-        _group_pass(g, group_first, group_count, group_lo, group_hi, group_hmax, pos, h,
-                    node_first, node_count, node_parent, node_lo, node_hi, node_hmax,
-                    child_first, child_count, periodic, length, stack_size, nsub, fill,
-                    offsets, row_of, index_of, out, sort_rows, counts)
-    return counts
+def _rows_serial(chunk_first, chunk_last, chunk_start, chunk_end, group_first, group_count,
+                 group_lo, group_hi, group_hmax, pos, h, node_first, node_count, node_parent,
+                 node_lo, node_hi, node_hmax, child_first, child_count, periodic, length,
+                 stack_size, nsub, index_of, identity, sort_keys, pool, counts, src, reached,
+                 used):
+    for k in range(chunk_first.shape[0]):
+        o = chunk_start[k]
+        g = chunk_first[k]
+        while g < chunk_last[k]:
+            o2 = _group_rows(g, group_first, group_count, group_lo, group_hi, group_hmax, pos,
+                             h, node_first, node_count, node_parent, node_lo, node_hi,
+                             node_hmax, child_first, child_count, periodic, length, stack_size,
+                             nsub, index_of, identity, sort_keys, pool, o, chunk_end[k],
+                             counts, src)
+            if o2 < 0:
+                break
+            o = o2
+            g += 1
+        reached[k] = g
+        used[k] = o - chunk_start[k]
 
 
 @njit(cache=True, parallel=True)
-def _single_pass_parallel(g0, g1, slot, group_first, group_count, group_lo, group_hi,
-                          group_hmax, pos, h, node_first, node_count, node_parent, node_lo,
-                          node_hi, node_hmax, child_first, child_count, periodic, length,
-                          stack_size, nsub, index_of, pool, counts, bound):
-    """Groups ``g0:g1``: with ``bound``, their candidate-pair bounds (into ``slot``);
-    else their rows, group ``g`` from ``pool[slot[g - g0]]`` on (row lengths into
-    ``counts``); returns the pairs written per group."""
-    empty = np.empty(0, dtype=np.int64)
-    written = np.empty(g1 - g0, dtype=np.int64)
-    for gg in prange(g1 - g0):
-        j = np.int64(gg)
-        base = np.int64(-1) if bound else slot[j]
-        written[j] = _group_pass(
-            g0 + j, group_first, group_count, group_lo, group_hi, group_hmax, pos, h,
-            node_first, node_count, node_parent, node_lo, node_hi, node_hmax, child_first,
-            child_count, periodic, length, stack_size, nsub, not bound, empty, empty,
-            index_of, pool, False, counts, bound, base)
-    return written
-
-
-@njit(cache=True)
-def _single_pass_serial(g0, g1, slot, group_first, group_count, group_lo, group_hi,
-                        group_hmax, pos, h, node_first, node_count, node_parent, node_lo,
-                        node_hi, node_hmax, child_first, child_count, periodic, length,
-                        stack_size, nsub, index_of, pool, counts, bound):
-    empty = np.empty(0, dtype=np.int64)
-    written = np.empty(g1 - g0, dtype=np.int64)
-    for j in range(g1 - g0):
-        base = np.int64(-1) if bound else slot[j]
-        written[j] = _group_pass(
-            g0 + j, group_first, group_count, group_lo, group_hi, group_hmax, pos, h,
-            node_first, node_count, node_parent, node_lo, node_hi, node_hmax, child_first,
-            child_count, periodic, length, stack_size, nsub, not bound, empty, empty,
-            index_of, pool, False, counts, bound, base)
-    return written
-
-
-@njit(cache=True, parallel=True)
-def _compact_parallel(slot, written, start, pool, out):
-    for gg in prange(slot.shape[0]):
-        j = np.int64(gg)
-        s, o = slot[j], start[j]
-        for k in range(written[j]):
+def _place_rows_parallel(src, counts, row_of, identity, offsets, pool, out):
+    """Copy the row of sorted particle ``a`` from ``pool[src[a]:]`` to its place in the
+    CSR array, row ``a`` (``identity``) or ``row_of[a]``."""
+    for aa in prange(src.shape[0]):
+        a = np.int64(aa)
+        s = src[a]
+        o = offsets[a] if identity else offsets[row_of[a]]
+        for k in range(counts[a]):
             out[o + k] = pool[s + k]
 
 
 @njit(cache=True)
-def _compact_serial(slot, written, start, pool, out):
-    for j in range(slot.shape[0]):
-        s, o = slot[j], start[j]
-        for k in range(written[j]):
+def _place_rows_serial(src, counts, row_of, identity, offsets, pool, out):
+    for a in range(src.shape[0]):
+        s = src[a]
+        o = offsets[a] if identity else offsets[row_of[a]]
+        for k in range(counts[a]):
             out[o + k] = pool[s + k]
+
 
 
 # ---------------------------------------------------------------------------
@@ -582,89 +559,99 @@ def neighbour_lists(tree_or_pos, h=None, *, ncrit: int = 64, nsub: int = 32,
     periodic = np.array(tree.periodic, dtype=np.bool_)
     length = np.ascontiguousarray(tree.box_hi - tree.box_lo, dtype=np.float64)
     stack_size = (1 << tree.dim) * (tree.depth + 1) + 1
-    if numbering == "original":
-        row_of = index_of = tree.order
-    else:
-        row_of = index_of = np.arange(N, dtype=np.int64)
+    identity = numbering == "tree"
+    if identity:
         sort_rows = False  # already ascending: leaves are visited in key order
     args = (*groups, tree.pos, tree.h, tree.node_first, tree.node_count, tree.node_parent,
             tree.node_lo, tree.node_hi, tree.node_hmax, tree.node_child_first,
-            tree.node_child_count, periodic, length, stack_size, int(nsub))
-    empty = np.empty(0, dtype=np.int64)
+            tree.node_child_count, periodic, length, stack_size, int(nsub), tree.order,
+            identity, bool(sort_rows))
     # a parallel region costs up to a scheduler time slice to start on a busy machine
     parallel = N >= PARALLEL_MIN_PARTICLES
-    _neighbour_pass = _neighbour_pass_parallel if parallel else _neighbour_pass_serial
-    # Groups cost very different amounts on clustered data, and prange splits its
-    # range into one static block per thread by default; blocks of a few groups
-    # balance the threads.  Set here, around the two passes, and restored: the
-    # global setting slows every later loop, and calling it inside the jitted
-    # function makes numba refuse to cache it (a ctypes global).
-    old_chunk = set_parallel_chunksize(_GROUP_CHUNK)
+    # int32 indices below 2**31 particles: half the memory and bandwidth of int64
+    # (first touch of the 400 MB of int64 lists at N = 1e6 cost 0.5 us per particle)
+    index_dtype = np.int32 if N < 2**31 else np.int64
+    counts, src, pool = _search_rows(groups[1], args, parallel, index_dtype)
+    if identity:
+        row_counts = counts
+    else:
+        row_counts = np.empty_like(counts)
+        row_counts[tree.order] = counts
+    offsets = np.zeros(N + 1, dtype=np.int64)
+    np.cumsum(row_counts, out=offsets[1:])
+    indices = np.empty(int(offsets[-1]), dtype=index_dtype)
+    place = _place_rows_parallel if parallel else _place_rows_serial
+    place(src, counts, tree.order, identity, offsets, pool, indices)
+    _PAIRS_HINT[0] = offsets[-1] / N
+    return offsets, indices
+
+
+def _search_rows(group_count, args, parallel, index_dtype):
+    """Every row, in one search pass, into a pool: returns ``(counts, src, pool)``,
+    the row of sorted particle ``a`` being ``pool[src[a]:src[a] + counts[a]]``.
+
+    The groups are cut into chunks of consecutive groups of about
+    ``_CHUNK_PARTICLES`` particles, searched in parallel (dynamically scheduled:
+    clustered data make groups cost very different amounts, and a descheduled
+    thread on a busy machine leaves its work to the others), each writing its
+    rows one after the other into its own part of the pool, sized from the
+    pairs per particle of the last search.  A chunk whose part is too small stops
+    at a group boundary and continues, in a second round, in a larger part of a
+    larger pool (the first part is kept: no row is searched twice but the
+    interrupted group's).  A count pass then a fill pass (the former original
+    numbering) walked and tested every candidate twice; bounds per group (walk
+    and box filter) then per-group slots (the former tree numbering) cost 1/6 of
+    the search more than this, and a copy of the lists more."""
+    N = args[5].shape[0]
+    G = group_count.shape[0]
+    rows = _rows_parallel if parallel else _rows_serial
+    pre = np.zeros(G + 1, dtype=np.int64)  # particles before group g: pre[g]
+    np.cumsum(group_count, out=pre[1:])
+    nchunk = max(1, min(G, N // _CHUNK_PARTICLES)) if parallel else 1
+    cut = np.searchsorted(pre[1:], (np.arange(1, nchunk) * N) // nchunk, side="right")
+    first = np.unique(np.concatenate(([0], cut)))
+    first = first[first < G]
+    last = np.append(first[1:], G)
+    todo = pre[last] - pre[first]  # particles per chunk
+    per = min(1.25 * _PAIRS_HINT[0] + 8.0, _POOL_PAIRS / N)
+    need = np.maximum(1, (todo * per).astype(np.int64))
+    counts = np.empty(N, dtype=np.int64)
+    src = np.empty(N, dtype=np.int64)
+    pool = np.empty(0, dtype=index_dtype)
+    spare = getattr(_SCRATCH, "pool", None)
+    # Groups are chunk-sized work units; prange's default splits its range into one
+    # static block per thread.  Set here and restored: the global setting slows every
+    # later loop, and calling it inside the jitted function makes numba refuse to
+    # cache it (a ctypes global).
+    old_chunk = set_parallel_chunksize(1)
     try:
-        if numbering == "tree":
-            return _single_pass_lists(groups, args, parallel)
-        # the count pass gets an empty `out` of the fill's dtype: one compiled
-        # specialisation serves both passes
-        index_dtype = np.int32 if N < 2**31 else np.int64
-        no_out = np.empty(0, dtype=index_dtype)
-        counts = _neighbour_pass(*args, False, empty, row_of, index_of, no_out, False)
-        if numbering == "original":
-            row_counts = np.empty_like(counts)
-            row_counts[row_of] = counts
-        else:
-            row_counts = counts
-        offsets = np.zeros(N + 1, dtype=np.int64)
-        np.cumsum(row_counts, out=offsets[1:])
-        # int32 indices below 2**31 particles: half the memory and bandwidth of
-        # int64 (first touch of the 400 MB of int64 lists at N = 1e6 cost 0.5 us
-        # per particle)
-        indices = np.empty(offsets[-1], dtype=index_dtype)
-        _neighbour_pass(*args, True, offsets, row_of, index_of, indices, bool(sort_rows))
+        while first.shape[0]:
+            start = pool.shape[0] + np.concatenate(([0], np.cumsum(need[:-1])))
+            end = start + need
+            if spare is not None and spare.dtype == index_dtype and spare.shape[0] >= end[-1]:
+                grown = spare  # last call's pool: its pages are mapped already
+            else:
+                grown = np.empty(int(end[-1]), dtype=index_dtype)
+            spare = None
+            grown[:pool.shape[0]] = pool
+            pool = grown
+            reached = np.empty_like(first)
+            used = np.empty_like(first)
+            rows(first, last, start, end, *args, pool, counts, src, reached, used)
+            left = reached < last
+            if not left.any():
+                break
+            # the unfinished chunks continue with twice the room, and at least their
+            # own pairs per particle so far over their remaining particles
+            done = pre[reached] - pre[first]
+            rest = pre[last] - pre[reached]
+            rate = np.where(done > 0, used / np.maximum(done, 1), 2.0 * per)
+            need = np.maximum(2 * need, (1.25 * rate * rest).astype(np.int64) + 1)[left]
+            first, last = reached[left], last[left]
     finally:
         set_parallel_chunksize(old_chunk)
-    return offsets, indices
-
-
-def _single_pass_lists(groups, args, parallel):
-    """Tree numbering in one search pass.  First every group's bound on its pairs
-    (walk and box filter only, ~1/8 of the search); then blocks of consecutive
-    groups whose bounds sum to at most ``_POOL_PAIRS`` are searched into a pool of
-    per-group slots of those sizes and compacted.  Rows come out in sorted order,
-    so the blocks' lists concatenate into the CSR arrays.  Each block costs two
-    parallel regions: on a machine with a busy core each waits for a descheduled
-    thread, so blocks are made as large as the pool allows."""
-    N = args[5].shape[0]
-    G = groups[0].shape[0]
-    index_dtype = np.int32 if N < 2**31 else np.int64
-    single = _single_pass_parallel if parallel else _single_pass_serial
-    compact = _compact_parallel if parallel else _compact_serial
-    index_of = np.arange(N, dtype=np.int64)
-    counts = np.empty(N, dtype=np.int64)
-    empty = np.empty(0, dtype=np.int64)
-    bound = single(0, G, empty, *args, index_of, np.empty(0, dtype=index_dtype), counts, True)
-    cum = np.cumsum(bound)
-    # block ends: the last group whose cumulative bound fits the budget, at least one
-    bounds = [0]
-    while bounds[-1] < G:
-        g0 = bounds[-1]
-        base = cum[g0 - 1] if g0 > 0 else 0
-        g1 = int(np.searchsorted(cum, base + _POOL_PAIRS, side="right"))
-        bounds.append(min(G, max(g1, g0 + 1)))
-    pool = np.empty(int(min(cum[-1], max(_POOL_PAIRS, bound.max()))), dtype=index_dtype)
-    pieces = []
-    for g0, g1 in zip(bounds[:-1], bounds[1:]):
-        slot = np.zeros(g1 - g0, dtype=np.int64)
-        np.cumsum(bound[g0:g1 - 1], out=slot[1:])
-        written = single(g0, g1, slot, *args, index_of, pool, counts, False)
-        start = np.zeros(g1 - g0, dtype=np.int64)
-        np.cumsum(written[:-1], out=start[1:])
-        piece = np.empty(int(start[-1] + written[-1]), dtype=index_dtype)
-        compact(slot, written, start, pool, piece)
-        pieces.append(piece)
-    offsets = np.zeros(N + 1, dtype=np.int64)
-    np.cumsum(counts, out=offsets[1:])
-    indices = pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
-    return offsets, indices
+    _SCRATCH.pool = pool
+    return counts, src, pool
 
 
 def neighbour_lists_direct(pos, h, *, periodic=False, box=None, chunk: int = 512):

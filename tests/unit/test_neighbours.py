@@ -335,3 +335,42 @@ def test_tree_numbering_single_pass_in_many_blocks(D, periodic, monkeypatch):
     for s in range(n):
         assert (np.diff(i[o[s]:o[s + 1]]) > 0).all()
     assert_same_lists(to_original_numbering(tree, o, i), want)
+
+
+@pytest.mark.parametrize("numbering,sort_rows", [("tree", False), ("original", False),
+                                                 ("original", True)])
+def test_chunks_that_run_out_of_room_continue(numbering, sort_rows, monkeypatch):
+    """The one search pass in many chunks whose parts of the pool are far too small
+    (every chunk stops at a group and continues, over many rounds) gives the same
+    arrays as one roomy chunk, serial and parallel; and an earlier result is not
+    touched by later searches (the pool is reused between calls)."""
+    import flecsph.core.traversal as traversal
+
+    pos, h = uniform(3000, 3, seed=120, hmin=0.03, hmax=0.1)
+    tree = build_tree(pos, None, h, bucket_size=4, periodic=True, box=unit_box(3))
+    want = neighbour_lists_direct(pos, h, periodic=True, box=unit_box(3))
+    old = numba.get_num_threads()
+    out = []
+    try:
+        for chunk, pairs, hint, threshold, nt in (
+                (10**9, 1 << 28, 64.0, 10**9, 1),  # serial, one chunk, one round
+                (40, 1 << 28, 64.0, 1, numba.config.NUMBA_NUM_THREADS),  # 75 chunks
+                (40, 1, 1.0, 1, numba.config.NUMBA_NUM_THREADS),  # room for 1 pair each
+                (1, 5000, 0.0, 1, 1)):  # a chunk per group
+            monkeypatch.setattr(traversal, "_CHUNK_PARTICLES", chunk)
+            monkeypatch.setattr(traversal, "_POOL_PAIRS", pairs)
+            monkeypatch.setattr(traversal, "_PAIRS_HINT", [hint])
+            monkeypatch.setattr(traversal, "PARALLEL_MIN_PARTICLES", threshold)
+            numba.set_num_threads(nt)
+            out.append(neighbour_lists(tree, ncrit=16, nsub=8, numbering=numbering,
+                                       sort_rows=sort_rows))
+    finally:
+        numba.set_num_threads(old)
+    for other in out[1:]:
+        np.testing.assert_array_equal(out[0][0], other[0])
+        np.testing.assert_array_equal(out[0][1], other[1])
+    got = to_original_numbering(tree, *out[0]) if numbering == "tree" else out[0]
+    assert_same_lists(got, want)
+    if sort_rows or numbering == "tree":
+        o, i = out[0]
+        assert all((np.diff(i[o[s]:o[s + 1]]) > 0).all() for s in range(len(pos)))
