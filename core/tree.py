@@ -62,7 +62,7 @@ from numba import njit, prange
 
 from . import keys as _keys
 
-__all__ = ["Tree", "build_tree", "wrap_positions", "hash_find"]
+__all__ = ["Tree", "build_tree", "wrap_positions", "hash_find", "take"]
 
 
 # ---------------------------------------------------------------------------
@@ -503,6 +503,30 @@ def _normalise_box(box, D):
     if not (np.isfinite(lo).all() and np.isfinite(hi).all() and (hi > lo).all()):
         raise ValueError(f"box must be (lo, hi) with finite hi > lo on every axis, not {box}")
     return lo, hi
+
+
+@njit(cache=True, parallel=True)
+def _take1(src, order, out):
+    for i in prange(order.shape[0]):
+        out[i] = src[order[i]]
+
+
+@njit(cache=True, parallel=True)
+def _take2(src, order, out):
+    for i in prange(order.shape[0]):
+        for d in range(src.shape[1]):
+            out[i, d] = src[order[i], d]
+
+
+def take(arr: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """``arr[order]`` along the first axis, as a new contiguous array: a parallel gather
+    for 1-D and 2-D float or int arrays of many rows (numpy's fancy indexing is serial;
+    at 1e6 rows and 28 columns 0.12 s against 0.043 s on one thread), numpy otherwise."""
+    if arr.shape[0] < _keys.PARALLEL_MIN_PARTICLES or arr.ndim > 2 or arr.dtype.kind not in "fiu":
+        return np.ascontiguousarray(arr[order])
+    out = np.empty(arr.shape, dtype=arr.dtype)
+    (_take1 if arr.ndim == 1 else _take2)(np.ascontiguousarray(arr), order, out)
+    return out
 
 
 def wrap_positions(pos, box_lo, box_hi, periodic) -> np.ndarray:

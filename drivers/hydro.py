@@ -22,15 +22,17 @@ from flecsph.core.errors import FlecsphError
 from flecsph.core.particles import Particles
 from flecsph.core.sph import compose_loops
 from flecsph.core.traversal import neighbour_lists
-from flecsph.core.tree import build_tree
+from flecsph.core.tree import build_tree, take
 
 __all__ = ["HydroSimulation", "RunFailure"]
 
 #: neighbour lists are searched with h * (1 + margin) so h may grow by that
 #: much during its iteration without a new search (h changes by well under 1%
-#: per step in smooth flow; when it wants more, the search is redone with a
-#: doubled margin).  Every 1% of margin costs 3% more pairs in 3D.
-SEARCH_MARGIN = 0.06
+#: per step in smooth flow, and its prediction from div v starts the iteration
+#: close; when it wants more, the search is redone with a doubled margin).
+#: Every 1% of margin costs 3% more pairs in 3D: 0.06 -> 0.03 took a 1e5 step
+#: from 0.470 to 0.431 s on one thread, with bitwise-equal states.
+SEARCH_MARGIN = 0.03
 
 
 #: runs with fewer particles use the serial loops (as the tree and traversal do)
@@ -156,9 +158,9 @@ class HydroSimulation:
         """Reorder all particle arrays along the curve (locality for the loops)."""
         order = tree.order
         for name, arr in list(self.p.fields.items()):
-            self.p.fields[name] = np.ascontiguousarray(arr[order])
+            self.p.fields[name] = take(arr, order)
         for name in ("omega", "vsig", "dudt", "h_iterations", "divv"):
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+            setattr(self, name, take(getattr(self, name), order))
         if self.energy == "total":
             self.e = self.p.fields["e"]
 
