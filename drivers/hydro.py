@@ -85,6 +85,7 @@ class HydroSimulation:
         self.dim = config.dimension
         self.kernel = config.component("kernel")
         self.eos = config.component("eos")
+        self.barotropic = bool(getattr(self.eos, "barotropic", False))
         self.viscosity = config.component("viscosity")
         self.formulation = config.component("formulation")
         self.forces = config.components("force")
@@ -215,6 +216,12 @@ class HydroSimulation:
         self.neighbours = (off, nbr)
         self.tree = tree
         with _Timer(self.phases, "eos"):
+            if self.barotropic:
+                # P(rho) alone: u is not a state variable but u(rho) from the
+                # first law, so it cannot drift (a surface particle's integrated
+                # u went negative in a white-dwarf merger) and E_int is the
+                # Lagrangian's sum m u(rho), which pure SPH conserves
+                u = self.eos.internal_energy_array(p.rho)
             self.loops.eos_update(p.rho, u, p.P, p.c)
         if self.switch:
             with _Timer(self.phases, "viscosity switch"):
@@ -302,6 +309,8 @@ class HydroSimulation:
         self.startup_phases = self.phases
         self.phases = PhaseTimes()
         p.v, p.u = v, u
+        if self.barotropic and self.energy == "total":
+            self.e[:] = p.u + 0.5 * np.einsum("ij,ij->i", p.v, p.v)
         self.check(stage="initial data")
         self._update_h_symmetric()
 
@@ -351,7 +360,11 @@ class HydroSimulation:
             en_half = p.fields.pop("_eh")
             p.v = v_half + 0.5 * dt * p.a
             en_new = en_half + 0.5 * dt * self.dudt
-            if self.energy == "total":
+            if self.barotropic:  # u = u(rho) at the new positions (set in derivatives)
+                p.u = u_pred
+                if self.energy == "total":
+                    self.e[:] = p.u + 0.5 * np.einsum("ij,ij->i", p.v, p.v)
+            elif self.energy == "total":
                 self.e[:] = en_new
                 p.u = self.specific_internal_energy(p.v, en_new)
             else:

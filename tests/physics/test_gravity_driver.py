@@ -142,3 +142,27 @@ def test_relaxation_damps_the_motion_and_stops(tmp_path):
     assert sim.finished(), (ekin[-1], egrav[-1])
     assert ekin[-1] < 1e-4 * abs(egrav[-1])
     assert sim.step < 400
+
+
+@pytest.mark.parametrize("formulation", ["standard", "thermokinetic"])
+def test_a_barotropic_gas_keeps_u_of_rho_and_conserves_its_energy(tmp_path, formulation):
+    """P(rho) alone (a polytrope, as the white-dwarf EOS): u is u(rho) from the first law,
+    not integrated, so it cannot drift below zero, and without viscosity the energy
+    sum m (v^2/2 + u(rho)) + E_grav is the Lagrangian's, conserved to O(dt^2)."""
+    drifts = {}
+    for cfl in (0.3, 0.15):
+        where = tmp_path / f"cfl{cfl}"
+        where.mkdir()
+        sim, run = _run(where, formulation=formulation, steps=100000, theta=0.0,
+                        extra=["eos=polytrope", "eos.gamma=1.6666666666666667", "eos.K=0.0866",
+                               "viscosity=none", f"time.cfl_factor={cfl}",
+                               "time.final_time=0.6"])
+        s = _scalars(run)
+        drifts[cfl] = abs(s["E_tot"][-1] - s["E_tot"][0]) / abs(s["E_grav"][0])
+        u_rho = sim.eos.internal_energy_array(sim.p.rho)
+        assert np.array_equal(sim.p.u, u_rho)
+        e_int = np.asarray(s["E_int"])
+        assert abs(e_int[-1] - e_int[0]) > 1e-3 * abs(e_int[0])  # compressed: u(rho) changed
+    order = np.log2(drifts[0.3] / drifts[0.15])
+    print(f"{formulation}: barotropic energy drift {drifts}, order {order:.2f}")
+    assert drifts[0.15] < 2e-4 and order > 1.7, (drifts, order)
