@@ -33,13 +33,11 @@ def _module(forces):
         "@numba.njit(cache=True, parallel=True)",
         f"def accelerate(x, v, t, acc, {args}):",
         "    for a in prange(x.shape[0]):",
-        "        out = np.zeros(x.shape[1])",
+        "        out = acc[a]  # a view of the row: each force adds into it, no allocation",
     ]
     for i in range(len(forces)):
         lines.append(f"        _acc{i}(x[a], v[a], t, args{i}, out)")
     lines += [
-        "        for d in range(x.shape[1]):",
-        "            acc[a, d] += out[d]",
         "",
         "@numba.njit(cache=True)",
         f"def potential(x, m, t, {args}):",
