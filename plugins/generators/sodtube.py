@@ -24,9 +24,10 @@ test  state 1 (centre)         state 2 (outside)        t_end
 Lattices (:mod:`~flecsph.plugins.generators.lattice`, FleCSPH's numbering):
 
 - ``lattice_type = 0`` (default), cubic: with ``equal_mass = yes`` all
-  particles have one mass and the spacing *along x* changes across the
-  interface so that each region has exactly its density (the transverse
-  spacing stays that of state 1); the outer regions are then
+  particles have one mass; each region has whole transverse rows of about its
+  own isotropic spacing (s1 in the centre, s1 (rho1/rho2)^(1/D) outside) and
+  the x spacing of the outer regions gives them exactly their density; the
+  outer regions are then
   ``round(L/3 / spacing)`` cells long, so the box may differ from L by less
   than one spacing (the generator reports the box it used, ``self.box``).
 - ``lattice_type = 1, 2``: triangular (2D), HCP or FCC (3D), the same in 1D as
@@ -118,18 +119,26 @@ class SodTube(Generator):
         widths = [p.box_width, p.box_height][: dim - 1]
         area = math.prod(widths)  # transverse area (1 in 1D)
         if p.lattice_type == 0 or dim == 1:
-            # transverse rows: whole cells of (about) the centre spacing
-            n_t = [max(1, round(w / s1)) for w in widths]
-            cell_t = math.prod(w / n for n, w in zip(n_t, widths))  # transverse cell area
-            mass = rho1 * s1 * cell_t
+            # transverse rows: whole cells of (about) each region's own isotropic
+            # spacing, s1 in the centre and s1 (rho1/rho2)^(1/D) outside (equal
+            # masses); the outer x spacing then gives rho2 exactly.  (The same
+            # transverse rows in both regions would make the outer lattice
+            # 8:1:1 in 3D, its x spacing twice the kernel's support, and the
+            # SPH density of the outer state 3x too high.)
+            n_t1 = [max(1, round(w / s1)) for w in widths]
+            cell_t1 = math.prod(w / n for n, w in zip(n_t1, widths))  # transverse cell area
+            mass = rho1 * s1 * cell_t1
             if p.equal_mass:
-                s2 = mass / (rho2 * cell_t)  # x spacing giving rho2 exactly
+                s_iso = s1 * (rho1 / rho2) ** (1.0 / dim)
+                n_t2 = [max(1, round(w / s_iso)) for w in widths]
+                cell_t2 = math.prod(w / n for n, w in zip(n_t2, widths))
+                s2 = mass / (rho2 * cell_t2)  # x spacing giving rho2 exactly
             else:
-                s2 = s1
+                n_t2, cell_t2, s2 = n_t1, cell_t1, s1
             n2 = max(1, round((L / 3) / s2))
             l2 = n2 * s2
-            counts1, counts2 = (n1, *n_t), (n2, *n_t)
-            mass2 = rho2 * s2 * cell_t
+            counts1, counts2 = (n1, *n_t1), (n2, *n_t2)
+            mass2 = rho2 * s2 * cell_t2
         else:
             # isotropic lattices; whole transverse periods, stretched to the widths
             s2 = s1 * (rho1 / rho2) ** (1.0 / dim) if p.equal_mass else s1

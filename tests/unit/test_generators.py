@@ -536,3 +536,26 @@ def test_template_generator_works_as_shipped():
     assert part.m.sum() == pytest.approx(np.prod(hi - lo), rel=ROUND_OFF)
     r = nearest_distances(part.x[:400], None)
     assert r.min() == pytest.approx(1.0 / 32, rel=ROUND_OFF)
+
+
+@pytest.mark.parametrize("dim,nx,widths", [(2, 180, (0.5, 0.1)), (3, 60, (0.8, 0.8))])
+def test_sodtube_cubic_multid_regions_have_their_sph_density(dim, nx, widths):
+    """The SPH density summed over the generated particles is each state's density
+    inside each region (the outer lattice is isotropic, so the kernel sees it)."""
+    from flecsph.drivers.hydro import HydroSimulation
+
+    text = (f"dimension = {dim}\ngenerator = sodtube\ngenerator.lattice_nx = {nx}\n"
+            f"generator.box_width = {widths[0]}\ngenerator.box_height = {widths[1]}\n"
+            "kernel = wendland_c4\nsph.eta = 1.5\nboundary.periodic_x = yes\n"
+            "boundary.periodic_y = yes\n" + ("boundary.periodic_z = yes\n" if dim == 3 else ""))
+    cfg, gen, part = generate(text)
+    (rho1, _, _), (rho2, _, _), _ = gen.states()
+    sim = HydroSimulation(cfg, part, box=gen.box, parallel=False)
+    sim.initialise()
+    x, rho, h = sim.p.x[:, 0], sim.p.rho, sim.p.h
+    inner = np.abs(x) < 0.5 - 2 * h
+    outer = np.abs(x) > 0.5 + 2 * h  # periodic along x: the two outer regions meet
+    assert inner.sum() > 0 and outer.sum() > 0
+    assert np.allclose(rho[inner], rho1, rtol=0.01), (rho[inner].min(), rho[inner].max())
+    # measured before the fix (outer rows at the centre's transverse spacing): 0.3-0.65
+    assert np.allclose(rho[outer], rho2, rtol=0.02), (rho[outer].min(), rho[outer].max())
