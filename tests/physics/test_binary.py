@@ -10,7 +10,9 @@ eq. 9's cell-cell fields along the line of centres); the stars merge (their
 centres of mass end within a fraction of a stellar radius).
 
 Measured here: 1992 particles, 2105 steps, |dL|/L = 4.0e-15, |dp|/sum m|v| =
-1.9e-15, separation 2.0e9 -> 1.5e8 cm (46 s on one thread).  The example, 19972
+1.9e-15, separation 2.0e9 -> 1.5e8 cm (46 s on one thread); the thermokinetic
+formulation gives the same trajectory (u = u(rho) for this barotropic EOS, and
+both formulations share the momentum equation), so it is not run twice.  The example, 19972
 relaxed particles, 4577 steps: |dL|/L = 1.6e-14; the separation falls below
 6e8 cm after t = 40 s and oscillates at 1e8-6e8 cm; the remnant's central
 density rises from 3.15e6 to 4.0e6.
