@@ -148,7 +148,8 @@ class EquationOfState(Component):
     ``pressure`` and ``sound_speed`` (adiabatic, ``c**2 = (dP/drho)_s``).  A
     barotropic EOS (``barotropic = True``: P depends on rho alone) also gives
     ``internal_energy(rho, args)``, the specific internal energy
-    ``u(rho) = integral of P / rho**2 drho`` consistent with the first law.
+    ``u(rho) = integral of P / rho**2 drho`` consistent with the first law;
+    the drivers then set u = u(rho) at every evaluation instead of integrating it.
     ``valid_range()`` documents where P and c are positive and finite; the
     contract kit checks exactly that range.
 

@@ -76,7 +76,9 @@ class MyEquationOfState(EquationOfState):
     citation = "Author A., Journal 1, 1 (2000), eq. 1"  # where the formulas come from
     Params = MyParams
     # True if P depends on rho alone.  Then u is not a state variable: you must
-    # give internal_energy(rho, args), and pressure/sound_speed ignore u.
+    # give internal_energy(rho, args), and pressure/sound_speed ignore u; the
+    # drivers set u = internal_energy(rho) at every evaluation instead of
+    # integrating du/dt, and E_int is sum m u(rho).
     barotropic = False
 
     @staticmethod
