@@ -20,9 +20,11 @@ output.screen_every = 0
 """
 
 
-@pytest.mark.parametrize("formulation", ["standard", "thermokinetic"])
-def test_checkpoint_restart_is_bitwise(tmp_path, formulation):
-    text = BASE.format(formulation=formulation)
+@pytest.mark.parametrize("formulation,eos", [("standard", ""), ("thermokinetic", ""),
+                                           ("thermokinetic", "eos = polytrope\neos.K = 1.0\n")])
+def test_checkpoint_restart_is_bitwise(tmp_path, formulation, eos):
+    """Both formulations, and a barotropic EOS (u = u(rho), not integrated)."""
+    text = BASE.format(formulation=formulation) + eos
     full = load_config(text=text, overrides=["time.final_iteration=24"])
     a = Run(full, dump_config(full), directory=tmp_path / "a", echo=None)
     (tmp_path / "a").mkdir()
