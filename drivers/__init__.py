@@ -42,6 +42,14 @@ class HydroGravityParams(Params):
         description="Relaxation stops when E_kin falls below this fraction of |E_grav|.",
     )
     relax_min_steps: int = Field(20, ge=0, description="Relax at least this many steps.")
+    relax_repulsion: float = Field(
+        0.0, ge=0, le=10,
+        description="While relaxing, a short-range pair repulsion of this strength (0: off) "
+                    "between particles closer than their mean spacing s = h / (eta * kernel "
+                    "width): a_ab = relax_repulsion (m_b / m_ab) c_ab^2 (1 - r/s_ab)^2 / s_ab "
+                    "along r_ab (pairwise, so momentum is kept); it spreads clumped particles "
+                    "towards a regular arrangement.",
+    )
 
 
 class HydroGravity(Component):

@@ -18,6 +18,11 @@ energy is reset to its initial adiabat u = A rho^(gamma-1) / (gamma-1), so the
 heat the damped motion makes does not puff the star up.  The run stops when
 E_kin < ``relax_tolerance`` x |E_grav| (after at least ``relax_min_steps``) or
 at final_time; its last snapshot is the relaxed star (``initial_data =`` it).
+Optionally (``relax_repulsion`` > 0) a short-range pair repulsion acts while
+relaxing, between particles closer than their mean spacing
+s_ab = (h_a + h_b) / (2 eta w) (w the kernel's support width):
+a_a += relax_repulsion sum_b (m_b / m_ab) c_ab^2 (1 - r_ab/s_ab)^2 / s_ab r_ab/r_ab,
+m_ab and c_ab^2 the pair means; pairwise antisymmetric, so momentum is kept.
 
 Gravity costs nothing in a scene without it: ``core/gravity.py`` is imported by
 this driver only, and only when ``gravity.self_gravity`` is on.
@@ -29,6 +34,7 @@ import dataclasses
 import math
 
 import numpy as np
+from numba import njit, prange
 
 from flecsph.core.errors import FlecsphError
 from flecsph.drivers.hydro import HydroSimulation, Run, _Timer
@@ -71,7 +77,7 @@ class HydroGravitySimulation(HydroSimulation):
             self._setup_relaxation()
 
     # -- gravity ------------------------------------------------------------
-    def body_forces(self, v):
+    def _gravity_forces(self, v):
         if not self.self_gravity:
             return
         p = self.p
@@ -133,6 +139,16 @@ class HydroGravitySimulation(HydroSimulation):
             if "A" not in p.fields:  # a checkpoint of a relaxation brings its own
                 p.require("A")[:] = (gamma - 1.0) * p.u / p.rho ** (gamma - 1.0)
 
+    def body_forces(self, v):
+        self._gravity_forces(v)
+        if self.relax and self.driver_options.relax_repulsion > 0.0:
+            with _Timer(self.phases, "relax repulsion"):
+                off, nbr = self.neighbours
+                p = self.p
+                fn = _repulsion_parallel if self.parallel else _repulsion_serial
+                fn(p.x, p.m, p.h, p.c, off, nbr, float(self.driver_options.relax_repulsion),
+                   float(self.etac), p.a)
+
     def advance(self, dt):
         super().advance(dt)
         if self.relax:
@@ -157,6 +173,40 @@ class HydroGravitySimulation(HydroSimulation):
             return False
         e_kin = 0.5 * float(np.sum(self.p.m * np.einsum("ij,ij->i", self.p.v, self.p.v)))
         return e_kin < opts.relax_tolerance * abs(self.E_grav)
+
+
+@njit(cache=True)
+def _repulsion_one(a, x, m, h, c, off, nbr, strength, etac, acc):
+    """Add the relaxation's short-range repulsion on particle a (see the module docstring)."""
+    D = x.shape[1]
+    for k in range(off[a], off[a + 1]):
+        b = nbr[k]
+        if b == a:
+            continue
+        s = 0.5 * (h[a] + h[b]) / etac  # the pair's mean spacing
+        r2 = 0.0
+        for d in range(D):
+            dx = x[a, d] - x[b, d]
+            r2 += dx * dx
+        if r2 >= s * s or r2 == 0.0:
+            continue
+        r = np.sqrt(r2)
+        q = 1.0 - r / s
+        f = strength * (2.0 * m[b] / (m[a] + m[b])) * 0.5 * (c[a] * c[a] + c[b] * c[b]) * q * q / (s * r)
+        for d in range(D):
+            acc[a, d] += f * (x[a, d] - x[b, d])
+
+
+@njit(cache=True, parallel=True)
+def _repulsion_parallel(x, m, h, c, off, nbr, strength, etac, acc):
+    for ii in prange(x.shape[0]):
+        _repulsion_one(np.int64(ii), x, m, h, c, off, nbr, strength, etac, acc)
+
+
+@njit(cache=True)
+def _repulsion_serial(x, m, h, c, off, nbr, strength, etac, acc):
+    for a in range(x.shape[0]):
+        _repulsion_one(a, x, m, h, c, off, nbr, strength, etac, acc)
 
 
 class HydroGravityRun(Run):

@@ -36,8 +36,8 @@ output.prefix = ball
 """
 
 
-def _ball(cfg, u0=0.05, spin=0.0, seed=3):
-    lat = sphere((0.0, 0.0, 0.0), 1.0, 0.14, jitter=0.1, seed=seed)
+def _ball(cfg, u0=0.05, spin=0.0, seed=3, jitter=0.1):
+    lat = sphere((0.0, 0.0, 0.0), 1.0, 0.14, jitter=jitter, seed=seed)
     x = lat.x if hasattr(lat, "x") else lat.positions
     x = x - x.mean(axis=0)  # centre of mass at the origin (equal masses)
     n = len(x)
@@ -55,10 +55,11 @@ def _ball(cfg, u0=0.05, spin=0.0, seed=3):
     return p
 
 
-def _run(tmp_path, formulation="thermokinetic", theta=0.5, steps=30, spin=0.3, extra=(), u0=0.05):
+def _run(tmp_path, formulation="thermokinetic", theta=0.5, steps=30, spin=0.3, extra=(), u0=0.05,
+         jitter=0.1):
     cfg = load_config(text=BASE.format(formulation=formulation, theta=theta, steps=steps),
                       overrides=list(extra))
-    p = _ball(cfg, spin=spin, u0=u0)
+    p = _ball(cfg, spin=spin, u0=u0, jitter=jitter)
     run = HydroGravityRun.__new__(HydroGravityRun)
     # the Run machinery with hand-made initial data
     from pathlib import Path
@@ -166,3 +167,33 @@ def test_a_barotropic_gas_keeps_u_of_rho_and_conserves_its_energy(tmp_path, form
     order = np.log2(drifts[0.3] / drifts[0.15])
     print(f"{formulation}: barotropic energy drift {drifts}, order {order:.2f}")
     assert drifts[0.15] < 2e-4 and order > 1.7, (drifts, order)
+
+
+def _closest_pairs(p, etac):
+    """Per particle, the nearest neighbour's distance over the local mean spacing h / etac."""
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(p.x).query(p.x, k=2)
+    return d[:, 1] / (p.h / etac)
+
+
+def test_relaxation_repulsion_spreads_clumped_particles(tmp_path):
+    """A ball of strongly jittered particles relaxed for 60 steps: the short-range
+    repulsion (relax_repulsion) lifts the closest pairs towards the mean spacing,
+    pairwise, so linear momentum stays at round-off."""
+    out = {}
+    for strength in (0.0, 1.0):
+        where = tmp_path / f"rep{strength}"
+        where.mkdir()
+        sim, run = _run(where, spin=0.0, steps=60, u0=0.25, jitter=0.45,
+                        extra=["driver.relax=yes", "driver.relax_tolerance=1e-12",
+                               "driver.relax_damping=0.3", "time.final_time=100",
+                               f"driver.relax_repulsion={strength}"])
+        s = _scalars(run)
+        q = _closest_pairs(sim.p, sim.etac)
+        scale = float(np.sum(sim.p.m * np.linalg.norm(sim.p.v, axis=1)))
+        dp = max(abs(float(s[k][-1] - s[k][0])) for k in ("p_x", "p_y", "p_z"))
+        out[strength] = (np.percentile(q, 1), np.median(q), dp / scale)
+    print(f"closest pair / mean spacing (1st percentile, median), |dp|/sum m|v|: {out}")
+    assert out[1.0][0] > 1.15 * out[0.0][0]  # the closest pairs pushed apart
+    assert out[1.0][2] < 1e-12 and out[0.0][2] < 1e-12
