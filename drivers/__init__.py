@@ -30,7 +30,10 @@ class HydroGravityParams(Params):
     relax_damping: float = Field(
         0.1, gt=0, le=100,
         description="Velocity damping time in units of the dynamical time 1/sqrt(G <rho>) "
-                    "(v *= exp(-dt / tau) each step).",
+                    "(v *= exp(-dt / tau) each step).  Near-critical damping of the star's "
+                    "fundamental mode relaxes fastest (0.25 for the white dwarf of "
+                    "examples/white_dwarf_relax.par); much less overdamps: the star creeps "
+                    "with little E_kin and the tolerance can stop it unsettled.",
     )
     relax_isentropic: bool = Field(
         True,
