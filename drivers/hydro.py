@@ -236,7 +236,15 @@ class HydroSimulation:
         if self.forces:
             with _Timer(self.phases, "external"):
                 from flecsph.core.forces import add_external
-                add_external(self.forces, p.x, v, self.t, p.a, self.dim)
+                if self.energy == "total":
+                    # eq. 7 with a body force: de/dt += v . a_ext (else its work would
+                    # come out of u = e - v^2/2: a falling gas would cool)
+                    a_ext = np.zeros_like(p.a)
+                    add_external(self.forces, p.x, v, self.t, a_ext, self.dim)
+                    p.a += a_ext
+                    self.dudt += np.einsum("ij,ij->i", v, a_ext)
+                else:
+                    add_external(self.forces, p.x, v, self.t, p.a, self.dim)
         return v, u
 
     def body_forces(self, v):
@@ -445,7 +453,11 @@ def initial_particles(config):
     if gen is None:
         raise FlecsphError("no initial data: select a generator (generator = sodtube, ...) "
                            "or give initial_data = FILE.h5part")
-    particles = gen.generate(config)
+    try:
+        particles = gen.generate(config)
+    except ValueError as exc:  # a generator's word on its parameters: a plain message
+        text = str(exc)
+        raise FlecsphError(text if text.startswith(gen.name) else f"generator {gen.name}: {text}") from None
     return particles, getattr(gen, "box", None)
 
 

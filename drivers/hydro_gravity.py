@@ -128,6 +128,14 @@ class HydroGravitySimulation(HydroSimulation):
             raise FlecsphError("relaxation needs positive initial densities (rho) in the initial data")
         self.t_dyn = 1.0 / math.sqrt(G * rho_mean)
         self.tau = opts.relax_damping * self.t_dyn
+        if opts.relax_repulsion > 0.0:
+            if any(self.periodic):
+                raise FlecsphError("driver.relax_repulsion works in isolated systems only "
+                                   "(it does not take periodic images)")
+            if self.etac < 1.0:
+                raise FlecsphError(f"driver.relax_repulsion needs sph.eta * kernel width >= 1 "
+                                   f"(here {self.etac:.3g}): the neighbour lists must hold "
+                                   "every pair closer than the mean spacing")
         self.relax_gamma = None
         if opts.relax_isentropic:
             gamma = getattr(self.eos.params, "gamma", None)
@@ -146,8 +154,12 @@ class HydroGravitySimulation(HydroSimulation):
                 off, nbr = self.neighbours
                 p = self.p
                 fn = _repulsion_parallel if self.parallel else _repulsion_serial
+                a_rep = np.zeros_like(p.a)
                 fn(p.x, p.m, p.h, p.c, off, nbr, float(self.driver_options.relax_repulsion),
-                   float(self.etac), p.a)
+                   float(self.etac), a_rep)
+                p.a += a_rep
+                if self.energy == "total":  # its work goes into e, as gravity's does
+                    self.dudt += np.einsum("ij,ij->i", v, a_rep)
 
     def advance(self, dt):
         super().advance(dt)

@@ -169,10 +169,26 @@ class SodTube(Generator):
         part.u = part.P / ((gamma - 1.0) * part.rho)
         part.m = np.where(in_centre, mass, mass2)
         part.h = smoothing_lengths(config, part.m, part.rho)
+        self._check_width(config, widths, float(part.h.max()))
         lo = [-L / 6 - l2] + [-w / 2 for w in widths]
         hi = [L / 6 + l2] + [w / 2 for w in widths]
         self.box = (np.array(lo), np.array(hi))
         return part
+
+    def _check_width(self, config, widths, hmax):
+        """A periodic tube must be wider than twice the largest smoothing length
+        (the low-density state's), or a particle would meet images of itself."""
+        names = ("box_width", "box_height")
+        axes = ("periodic_y", "periodic_z")
+        for w, name, axis in zip(widths, names, axes):
+            if getattr(config.boundary, axis, False) and 1.1 * hmax >= 0.5 * w:
+                nx = self.params.lattice_nx
+                raise ValueError(
+                    f"sodtube: generator.{name} = {w:.4g} is too narrow for the periodic tube "
+                    f"at lattice_nx = {nx}: the low-density state's smoothing length is "
+                    f"{hmax:.4g}, and the width must exceed 2.2 times it; use "
+                    f"generator.{name} >= {2.2 * hmax:.3g} or generator.lattice_nx >= "
+                    f"{math.ceil(nx * 2.2 * hmax / w)}")
 
     def exact(self, config, x, t):
         """The Riemann problem at ``x = +L/6``, compared on ``x >= 0``.

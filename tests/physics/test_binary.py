@@ -59,6 +59,7 @@ def test_a_white_dwarf_binary_merges_and_keeps_its_angular_momentum(tmp_path):
     cfg = load_config(text=TEXT)
     run = HydroGravityRun(cfg, dump_config(cfg), directory=tmp_path, echo=None)
     x0 = run.sim.p.x.copy()
+    m0 = run.sim.p.m.copy()
     star = np.asarray(run.sim.p.fields["star"]).copy()
     sim = run.execute()
     assert sim.t == pytest.approx(100.0)
@@ -73,7 +74,7 @@ def test_a_white_dwarf_binary_merges_and_keeps_its_angular_momentum(tmp_path):
     P = np.array([s["p_x"], s["p_y"], s["p_z"]])
     dP = np.max(np.linalg.norm(P - P[:, :1], axis=0)) / scale
 
-    def separation(x, which):
+    def separation(x, which, m):
         lo = which == which.min()
         c1 = (m[lo, None] * x[lo]).sum(0) / m[lo].sum()
         c2 = (m[~lo, None] * x[~lo]).sum(0) / m[~lo].sum()
@@ -81,7 +82,7 @@ def test_a_white_dwarf_binary_merges_and_keeps_its_angular_momentum(tmp_path):
 
     # the particles were re-sorted along the curve: take the star tag along
     star_now = np.asarray(sim.p.fields["star"])
-    d0, d1 = separation(x0, star), separation(sim.p.x, star_now)
+    d0, d1 = separation(x0, star, m0), separation(sim.p.x, star_now, sim.p.m)
     print(f"\nbinary, {sim.p.n} particles, {sim.step} steps: dL/L = {dL:.1e}, "
           f"dp/sum m|v| = {dP:.1e}, separation {d0:.3e} -> {d1:.3e} cm")
     assert d0 == pytest.approx(A, rel=0.01)

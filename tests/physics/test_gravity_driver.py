@@ -162,6 +162,10 @@ def test_a_barotropic_gas_keeps_u_of_rho_and_conserves_its_energy(tmp_path, form
         drifts[cfl] = abs(s["E_tot"][-1] - s["E_tot"][0]) / abs(s["E_grav"][0])
         u_rho = sim.eos.internal_energy_array(sim.p.rho)
         assert np.array_equal(sim.p.u, u_rho)
+        if formulation == "thermokinetic":  # e follows u(rho), and is the particles' field
+            assert sim.e is sim.p.fields["e"]
+            assert np.allclose(sim.e, sim.p.u + 0.5 * np.einsum("ij,ij->i", sim.p.v, sim.p.v),
+                               rtol=1e-15, atol=0)
         e_int = np.asarray(s["E_int"])
         assert abs(e_int[-1] - e_int[0]) > 1e-3 * abs(e_int[0])  # compressed: u(rho) changed
     order = np.log2(drifts[0.3] / drifts[0.15])
@@ -197,3 +201,34 @@ def test_relaxation_repulsion_spreads_clumped_particles(tmp_path):
     print(f"closest pair / mean spacing (1st percentile, median), |dp|/sum m|v|: {out}")
     assert out[1.0][0] > 1.15 * out[0.0][0]  # the closest pairs pushed apart
     assert out[1.0][2] < 1e-12 and out[0.0][2] < 1e-12
+
+
+def test_relaxation_repulsion_is_pairwise_for_unequal_particles():
+    """The repulsion's pair terms cancel in sum m a for unequal masses, h and c (the
+    m_b / m_ab factor), the parallel loop equals the serial one, and it matches a sum
+    over all pairs."""
+    from flecsph.core.traversal import neighbour_lists
+    from flecsph.drivers.hydro_gravity import _repulsion_parallel, _repulsion_serial
+
+    rng = np.random.default_rng(5)
+    n, etac = 1500, 1.8
+    x = rng.random((n, 3))
+    m = rng.uniform(0.5, 2.0, n)
+    h = rng.uniform(0.8, 1.2, n) * etac * n ** (-1 / 3)
+    c = rng.uniform(0.5, 2.0, n)
+    off, nbr = neighbour_lists(x, h)
+    a_s, a_p = np.zeros((n, 3)), np.zeros((n, 3))
+    _repulsion_serial(x, m, h, c, off, nbr, 0.7, etac, a_s)
+    _repulsion_parallel(x, m, h, c, off, nbr, 0.7, etac, a_p)
+    assert np.array_equal(a_s, a_p)
+    scale = float(np.sum(m * np.linalg.norm(a_s, axis=1)))
+    assert scale > 0 and np.linalg.norm((m[:, None] * a_s).sum(axis=0)) < 1e-13 * scale
+    # brute force over all pairs
+    d = x[:, None, :] - x[None, :, :]
+    r = np.linalg.norm(d, axis=-1)
+    s = 0.5 * (h[:, None] + h[None, :]) / etac
+    q = np.where((r < s) & (r > 0), 1.0 - r / s, 0.0)
+    f = 0.7 * (2 * m[None, :] / (m[:, None] + m[None, :])) * 0.5 * (c[:, None] ** 2 + c[None, :] ** 2)
+    f = f * q * q / (s * np.where(r > 0, r, 1.0))
+    brute = (f[..., None] * d).sum(axis=1)
+    assert np.allclose(a_s, brute, rtol=1e-10, atol=1e-12 * np.abs(brute).max())

@@ -39,7 +39,8 @@ def test_checkpoint_restart_is_bitwise(tmp_path, formulation, eos):
 
     assert sim_b.step == sim_a.step == 24
     assert sim_b.t == sim_a.t
-    for name in ("x", "v", "u", "rho", "h", "P", "a", "id"):
+    names = ["x", "v", "u", "rho", "h", "P", "a", "id"] + (["e"] if formulation == "thermokinetic" else [])
+    for name in names:
         assert np.array_equal(sim_a.p.fields[name], sim_b.p.fields[name]), name
 
 

@@ -559,3 +559,11 @@ def test_sodtube_cubic_multid_regions_have_their_sph_density(dim, nx, widths):
     assert np.allclose(rho[inner], rho1, rtol=0.01), (rho[inner].min(), rho[inner].max())
     # measured before the fix (outer rows at the centre's transverse spacing): 0.3-0.65
     assert np.allclose(rho[outer], rho2, rtol=0.02), (rho[outer].min(), rho[outer].max())
+
+
+def test_sodtube_too_narrow_for_its_periodic_width_says_how_to_fix_it():
+    with pytest.raises(ValueError, match=r"generator.box_width = 0.1 is too narrow.*box_width >= 0.2"):
+        generate("dimension = 2\ngenerator = sodtube\ngenerator.lattice_nx = 300\n"
+                 "generator.box_width = 0.1\nboundary.periodic_x = yes\nboundary.periodic_y = yes\n")
+    # walls instead of periodic images: no constraint
+    generate("dimension = 2\ngenerator = sodtube\ngenerator.lattice_nx = 300\ngenerator.box_width = 0.1\n")
