@@ -323,12 +323,24 @@ class Section(BaseModel):
 class TimeOptions(Section):
     """Time stepping (consumed by the drivers)."""
 
-    initial_time: float = Field(0.0, description="Time of the initial data.")
-    final_time: float = Field(1.0, description="Stop when the time reaches this value; hit exactly.")
+    initial_time: float = Field(0.0, allow_inf_nan=False, description="Time of the initial data.")
+    final_time: float = Field(1.0, allow_inf_nan=False,
+                              description="Stop when the time reaches this value; hit exactly "
+                                          "(after initial_time).")
     initial_iteration: int = Field(0, ge=0, description="Step number of the initial data.")
     final_iteration: Optional[int] = Field(
         None, ge=0, description="Stop after this step (none: stop at final_time only)."
     )
+
+    @model_validator(mode="after")
+    def _ends_after_it_starts(self):
+        if not self.final_time > self.initial_time:
+            raise ValueError(f"time.final_time = {self.final_time} must be later than "
+                             f"time.initial_time = {self.initial_time}")
+        if self.final_iteration is not None and self.final_iteration < self.initial_iteration:
+            raise ValueError(f"time.final_iteration = {self.final_iteration} must not be before "
+                             f"time.initial_iteration = {self.initial_iteration}")
+        return self
     initial_dt: float = Field(1e-3, gt=0, description="First time step; the fixed step when adaptive = no.")
     cfl_factor: float = Field(
         0.3, gt=0, le=2.0,
@@ -697,6 +709,16 @@ def validate_entries(entries: list[ParamEntry], registry: Registry | None = None
         for err in exc.errors():
             key, entry = _entry_for(err["loc"], by_key, reg)
             msg = err["msg"]
+            if msg.startswith("Value error, "):
+                msg = msg[len("Value error, "):]
+            if entry is None or "." not in key:
+                # a check across keys (a model validator): locate the first key it names
+                words = re.findall(r"\b([a-z_]+\.[a-z_.]*[a-z_])\b", msg)
+                words += re.findall(r"\b([a-z_]+) = ", msg)  # "dimension = 1"
+                for named in words:
+                    if named in by_key:
+                        key, entry = named, by_key[named]
+                        break
             if err["type"] == "missing":
                 lines.append(f"missing key {key!r}: {msg.lower()}")
             elif entry is not None:

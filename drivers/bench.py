@@ -815,6 +815,14 @@ def add_arguments(p: argparse.ArgumentParser):
 
 
 def cmd_bench(args) -> int:
+    from pathlib import Path
+
+    from flecsph.core.errors import FlecsphError
+
+    if args.threads is not None and args.threads < 1:
+        raise FlecsphError(f"--threads {args.threads}: must be at least 1")
+    if Path(args.out).exists() and not Path(args.out).is_dir():
+        raise FlecsphError(f"--out {args.out}: is a file, not a folder")
     if args.list:
         for name, s in SCENES.items():
             why = s.skip_reason()

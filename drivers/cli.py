@@ -149,7 +149,12 @@ def cmd_run(args) -> int:
     cfg = _load(args)
     text = dump_config(cfg)
     prefix = cfg.output.prefix
-    Path(f"{prefix}.config.par").write_text(f"# resolved from {args.file}\n{text}")
+    folder = Path(prefix).parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise FlecsphError(f"output.prefix = {prefix!r}: cannot make the folder {str(folder)!r} "
+                           f"({exc.strerror})") from None
     driver = cfg.component("driver")
     print(f"flecsph: {args.file}: driver {driver.name}, dimension {cfg.dimension}, "
           f"output {prefix}.h5part")
@@ -157,9 +162,11 @@ def cmd_run(args) -> int:
         sim = driver.run(cfg, text, restart=args.restart)
     except FlecsphError as exc:
         if type(exc).__name__ == "RunFailure":
+            good = (f"the last good snapshots are in {prefix}.h5part"
+                    if getattr(exc, "snapshots_written", 1) else "no snapshot was written")
             print(f"flecsph: run failed: {exc}\n"
-                  f"flecsph: the last good snapshots are in {prefix}.h5part; the failing state "
-                  f"is in {prefix}.failed.h5part", file=sys.stderr)
+                  f"flecsph: {good}; the failing state is in {prefix}.failed.h5part",
+                  file=sys.stderr)
             return EXIT_FAILURE
         raise
     startup = getattr(sim, "startup_seconds", 0.0)
@@ -199,6 +206,10 @@ def cmd_compare(args) -> int:
         print(f"  {field:4s} {err:.4e}")
     if args.plot != "none":
         png = args.plot or str(args.snapshot).rsplit(".", 1)[0] + ".compare.png"
+        from pathlib import Path
+
+        if not Path(png).resolve().parent.is_dir():
+            raise FlecsphError(f"--plot {png}: the folder {str(Path(png).parent)!r} does not exist")
         print(f"plot: {plot_profiles(data, png)}")
     return 0
 
@@ -265,6 +276,9 @@ def main(argv=None) -> int:
     warnings.showwarning = _show_warning
     try:
         return args.func(args)
+    except BrokenPipeError:  # `flecsph schema | head`
+        sys.stderr.close()
+        return 0
     except FlecsphError as exc:
         print(f"flecsph: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

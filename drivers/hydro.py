@@ -483,11 +483,22 @@ class Run:
             from flecsph.core.io.checkpoint import read_restart
 
             particles, state = read_restart(restart)
+            if particles.dim != config.dimension:
+                raise FlecsphError(f"--restart {restart}: its particles are {particles.dim}D, "
+                                   f"but the run has dimension = {config.dimension}")
             box = box_from_attrs(state, config.dimension) or box_from_attrs(
                 state.get("attrs") or {}, config.dimension)
         else:
             particles, box = initial_particles(config)
             state = None
+        m = np.asarray(particles.m)
+        bad = np.flatnonzero(~(np.isfinite(m) & (m > 0)))
+        if bad.size:
+            i = int(bad[0])
+            where = f"--restart {restart}" if restart is not None else (
+                f"initial_data = {config.initial_data}" if config.initial_data else "the generator's data")
+            raise FlecsphError(f"{where}: particle id {int(particles.id[i])} has mass {float(m[i])!r} "
+                               f"({bad.size} particles in all): masses must be positive and finite")
         self.sim = self.simulation_class(config, particles, box=box, parallel=parallel)
         self.state = state
         self.box = box
@@ -602,17 +613,24 @@ class Run:
         cfg = self.config
         sim = self.sim
         out = cfg.output
-        self.writer = SnapshotWriter(self.snapshot_path, sim.dim, self._attrs(),
-                                     separate_iterations=out.separate_iterations)
         exact = False
         if self.state is not None:
             exact = self._restore(self.state)
         if not exact:
             try:
                 sim.initialise()
-            except RunFailure:
+            except RunFailure as exc:
                 self._write_failed()
+                exc.snapshots_written = 0
                 raise
+        # the writer clears the prefix's old step files: only once the run has
+        # started well, and a restart keeps the snapshots up to its iteration
+        start = 0 if self.state is None else SnapshotWriter.resume_step(self.snapshot_path, sim.step)
+        self.writer = SnapshotWriter(self.snapshot_path, sim.dim, self._attrs(),
+                                     separate_iterations=out.separate_iterations, start_step=start)
+        if self.config_text:  # beside the output, once the run has started well
+            self.snapshot_path.with_name(f"{cfg.output.prefix.rsplit('/', 1)[-1]}.config.par").write_text(
+                f"# the resolved configuration of this run\n{self.config_text}")
         final_time = cfg.time.final_time
         final_iteration = cfg.time.final_iteration
         columns = None
@@ -659,8 +677,9 @@ class Run:
                         write_checkpoint(self.checkpoint_path, sim.p, self._checkpoint_state())
                 if out.screen_every and sim.step % out.screen_every == 0:
                     self.echo(progress_line(sim, wall0, final_time))
-        except RunFailure:
+        except RunFailure as exc:
             self._write_failed()
+            exc.snapshots_written = len(self.writer.steps)
             raise
         if last_written != sim.step:
             self.write_snapshot()

@@ -312,6 +312,33 @@ class SnapshotWriter:
             found[int(m.group(1))] = (p, groups[0])
         return found
 
+    @staticmethod
+    def resume_step(path, iteration: int) -> int:
+        """The snapshot number a restart at ``iteration`` continues from: the
+        existing step files of ``path``'s prefix, in order, are kept up to the
+        first whose iteration is past ``iteration`` (those after it belong to the
+        stretch the restart recomputes)."""
+        prefix = _prefix_of(path)
+        pattern = re.compile(rf"^{re.escape(prefix.name)}_(\d{{5,}})\.h5part$")
+        if not prefix.parent.is_dir():
+            return 0
+        numbered = sorted((int(m.group(1)), p) for p in prefix.parent.iterdir()
+                          if (m := pattern.match(p.name)) is not None)
+        keep = 0
+        for n, p in numbered:
+            if n != keep:
+                break  # a gap: keep what is contiguous
+            try:
+                with h5py.File(p, "r") as fh:
+                    groups = [k for k in fh if _STEP_RE.match(k)]
+                    it = int(fh[groups[0]].attrs["iteration"]) if len(groups) == 1 else None
+            except (OSError, KeyError):
+                break
+            if it is None or it > iteration:
+                break
+            keep += 1
+        return keep
+
     # -- writing ------------------------------------------------------------
 
     def write(self, particles: Particles, step: int, time: float, dt: float, extra_attrs: dict | None = None) -> Path:

@@ -62,3 +62,21 @@ def test_a_run_starts_from_an_h5part_file(simulate, tmp_path):
                          "time.final_iteration=0")
     assert second.p.n == first.p.n
     assert np.array_equal(np.sort(second.p.id), np.sort(first.p.id))
+
+
+def test_a_restart_appends_to_the_runs_snapshots(tmp_path):
+    """Restarting into the same prefix keeps the snapshots up to the checkpoint and
+    continues after them (it rewrote them from Step#0 before)."""
+    from flecsph.core.io.h5part import list_steps
+
+    text = BASE.format(formulation="standard").replace("output.h5data_every = 0", "output.h5data_every = 4")
+    full = load_config(text=text, overrides=["time.final_iteration=24"])
+    first = load_config(text=text, overrides=["time.final_iteration=11"])
+    Run(first, dump_config(first), directory=tmp_path, echo=None).execute()
+    out = tmp_path / "output_data.h5part"
+    before = [read_snapshot(out, k)[1].iteration for k in range(len(list_steps(out)))]
+    assert before == [0, 4, 8, 11]
+    Run(full, dump_config(full), directory=tmp_path, restart=tmp_path / "output_data.checkpoint.h5",
+        echo=None).execute()
+    after = [read_snapshot(out, k)[1].iteration for k in range(len(list_steps(out)))]
+    assert after == [0, 4, 8, 11, 12, 16, 20, 24]

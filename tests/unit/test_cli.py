@@ -75,3 +75,53 @@ def test_run_validates_before_writing_anything(write, run_cli, tmp_path):
     res = run_cli("run", str(path), cwd=tmp_path)
     assert res.returncode == 2 and "did you mean 'time.final_time'" in res.stderr
     assert not list(tmp_path.glob("never*"))
+
+
+@pytest.mark.parametrize("setting, message", [
+    ("time.final_time=nan", "time.final_time: Input should be a finite number"),
+    ("time.final_time=inf", "time.final_time: Input should be a finite number"),
+    ("time.final_time=-1", "--set: time.final_time = '-1'"),
+    ("time.final_iteration=-0", None),
+])
+def test_times_that_cannot_end_are_refused(write, capsys, setting, message):
+    path = write("dimension = 1\ngenerator = sodtube\ntime.initial_iteration = 5\n")
+    if message is None:  # final_iteration 0 before initial_iteration 5
+        message = "time.final_iteration = 0 must not be before time.initial_iteration = 5"
+    assert main(["check", str(path), "--set", setting]) == 2
+    err = capsys.readouterr().err
+    assert message in err, err
+
+
+def test_run_makes_the_output_folder_and_keeps_the_last_snapshots_message_honest(write, run_cli, tmp_path):
+    path = write("dimension = 1\ngenerator = sodtube\ngenerator.lattice_nx = 150\n"
+                 "boundary.periodic_x = yes\noutput.prefix = out/sub/sod\ntime.final_iteration = 2\n")
+    res = run_cli("run", str(path), cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "out" / "sub" / "sod.h5part").exists()
+    assert (tmp_path / "out" / "sub" / "sod.config.par").exists()
+    # a bad mass in the initial data: refused before anything is written, naming the particle
+    import h5py
+
+    snap = tmp_path / "out" / "sub" / "sod_00000.h5part"
+    with h5py.File(snap, "r+") as f:
+        f["Step#0/m"][3] = -1.0
+    bad = write(f"dimension = 1\ninitial_data = {snap}\nboundary.periodic_x = yes\n"
+                "output.prefix = neg\ntime.final_iteration = 2\n", name="neg.par")
+    res = run_cli("run", str(bad), cwd=tmp_path)
+    assert res.returncode == 2 and "has mass -1.0" in res.stderr and "Traceback" not in res.stderr
+    assert not list(tmp_path.glob("neg.*h5*")) and not (tmp_path / "neg.config.par").exists()
+    # a restart from a run of another dimension
+    other = write("dimension = 2\ngenerator = sedov\ngenerator.lattice_nx = 8\n"
+                  "boundary.periodic_x = yes\nboundary.periodic_y = yes\n", name="two.par")
+    res = run_cli("run", str(other), "--restart", str(tmp_path / "out" / "sub" / "sod.checkpoint.h5"),
+                  cwd=tmp_path)
+    assert res.returncode == 2 and "its particles are 1D" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_bench_refuses_bad_threads_and_out(tmp_path, capsys):
+    assert main(["bench", "--threads", "0", "--dry-run"]) == 2
+    assert "--threads 0: must be at least 1" in capsys.readouterr().err
+    f = tmp_path / "file"
+    f.write_text("x")
+    assert main(["bench", "--out", str(f), "--dry-run"]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err
