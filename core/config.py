@@ -196,8 +196,12 @@ def _flecsph_kernel(value: str) -> list[tuple[str, str]]:
 
 
 def _bool(value: str) -> bool:
-    # FleCSPH: "yes" or "true" is true, anything else false.
-    return value.strip().lower() in ("yes", "true")
+    # FleCSPH: "yes" or "true" is true, anything else false; a word that is
+    # neither a yes nor a no is more likely a typo than a "no"
+    word = value.strip().strip("\"'").lower()
+    if word not in ("yes", "true", "no", "false"):
+        raise ValueError(f"{value!r} is not yes/no (true/false)")
+    return word in ("yes", "true")
 
 
 def _flecsph_thermokinetic(value: str) -> list[tuple[str, str]]:
@@ -297,7 +301,11 @@ def translate_flecsph(entries: list[ParamEntry]) -> list[ParamEntry]:
         if fn is None:
             out.append(e)
             continue
-        for key, value in fn(e.value):
+        try:
+            translated = fn(e.value)
+        except ValueError as exc:
+            raise ConfigError(f"{e.where}: {e.written or e.key} = {e.value!r}: {exc}") from None
+        for key, value in translated:
             out.append(replace(e, key=key, value=value, written=e.written or e.key))
     # a native key may be given twice through two FleCSPH spellings
     seen: dict[str, ParamEntry] = {}

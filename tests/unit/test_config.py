@@ -198,3 +198,10 @@ def test_sinc_index_is_a_runtime_option(write):
     cfg = load_config(write("sph_kernel = sinc\nsph_sinc_index = 6\n"), ["dimension=2"])
     assert cfg.kernel.n == 6
     assert cfg.component("kernel").args() == (6.0,)
+
+
+def test_a_flecsph_boolean_that_is_neither_yes_nor_no_is_an_error():
+    with pytest.raises(ConfigError, match=r"<text>:1: thermokinetic_formulation = 'maybe': 'maybe' is not yes/no"):
+        load_config(text="thermokinetic_formulation = maybe\ndimension = 1\n")
+    assert load_config(text="thermokinetic_formulation = no\ndimension = 1\n").formulation.kind == "standard"
+    assert load_config(text="thermokinetic_formulation = yes\ndimension = 1\n").formulation.kind == "thermokinetic"
