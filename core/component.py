@@ -94,6 +94,11 @@ class Component:
         """Run-time parameters handed to the compiled functions."""
         return self.params.as_args()
 
+    def check_config(self, config) -> None:
+        """Raise ``ValueError`` if the whole run configuration does not suit this
+        component (called when the parameter file is validated, so that
+        ``flecsph check`` finds what ``flecsph run`` would refuse)."""
+
     def __repr__(self) -> str:
         opts = ", ".join(f"{k}={v!r}" for k, v in self.params.model_dump().items())
         return f"<{self.slot} {self.name}({opts})>"

@@ -487,6 +487,20 @@ class RunConfigBase(BaseModel):
                     )
         return self
 
+    @model_validator(mode="after")
+    def _components_accept_the_run(self):
+        for slot in get_registry().slots():
+            for comp in self.components(slot):
+                check = getattr(comp, "check_dimension", None)
+                try:
+                    if slot == "force" and check is not None:
+                        check(self.dimension)
+                    comp.check_config(self)
+                except ValueError as exc:
+                    text = str(exc)
+                    raise ValueError(text if text.startswith(f"{slot} ") else f"{slot} {comp.name}: {text}") from None
+        return self
+
     def component(self, slot: str):
         """An instance of the component selected for ``slot`` (or None).
 

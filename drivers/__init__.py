@@ -64,6 +64,16 @@ class HydroGravity(Component):
     citation = "Loiseau et al., SoftwareX 12, 100602 (2020), sec. 2.3; Dehnen, ApJ 536, L39 (2000)"
     Params = HydroGravityParams
 
+    def check_config(self, config) -> None:
+        g = config.gravity
+        if g.self_gravity and config.dimension != 3:
+            raise ValueError(f"self-gravity is 3D only, not dimension = {config.dimension} "
+                             "(gravity.self_gravity = no runs external forces only)")
+        b = config.boundary
+        if g.self_gravity and (b.periodic_x or b.periodic_y or b.periodic_z):
+            raise ValueError("self-gravity needs an isolated system: boundary.periodic_x/y/z must be "
+                             "no with gravity.self_gravity = yes")
+
     @staticmethod
     def run(config, config_text="", **kwargs):
         from flecsph.drivers.hydro_gravity import HydroGravityRun

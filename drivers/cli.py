@@ -129,7 +129,14 @@ def cmd_schema(args) -> int:
 def _load(args):
     from flecsph.core.config import load_config
 
-    return load_config(args.file, args.set)
+    from pathlib import Path
+
+    cfg = load_config(args.file, args.set)
+    if cfg.initial_data is not None and not Path(cfg.initial_data).is_file():
+        # (checked here, not in the schema: a stored configuration re-read elsewhere
+        # need not find its initial data)
+        raise FlecsphError(f"initial_data = {cfg.initial_data}: no such file")
+    return cfg
 
 
 def cmd_check(args) -> int:

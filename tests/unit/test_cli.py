@@ -125,3 +125,15 @@ def test_bench_refuses_bad_threads_and_out(tmp_path, capsys):
     f.write_text("x")
     assert main(["bench", "--out", str(f), "--dry-run"]) == 2
     assert "is a file, not a folder" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text, message", [
+    ("dimension = 1\ndriver = hydro_gravity\n", "run.par:1: dimension = '1': dimension: driver hydro_gravity: self-gravity is 3D only"),
+    ("dimension = 3\ndriver = hydro_gravity\nboundary.periodic_x = yes\n", "run.par:3: boundary.periodic_x"),
+    ("dimension = 2\nforce = uniform_gravity\nforce.uniform_gravity.axis = z\n", "run.par:3: force.uniform_gravity.axis"),
+    ("dimension = 1\ninitial_data = nowhere.h5part\n", "initial_data = nowhere.h5part: no such file"),
+])
+def test_check_refuses_what_run_would_refuse(write, capsys, text, message):
+    assert main(["check", str(write(text))]) == 2
+    err = capsys.readouterr().err
+    assert message in err, err
