@@ -101,7 +101,10 @@ class HydroSimulation:
         b = config.boundary
         self.periodic = (b.periodic_x, b.periodic_y, b.periodic_z)[: self.dim]
         if any(self.periodic) and box is None:
-            raise FlecsphError("periodic boundaries need the box of the initial data")
+            src = f"initial_data = {config.initial_data}" if config.initial_data else "the initial data"
+            raise FlecsphError(f"periodic boundaries (boundary.periodic_x/y/z) need the box of "
+                               f"{src}: its file has no box_lo/box_hi attributes (write them, "
+                               "or run with walls)")
         if box is not None:
             self.box_lo = np.asarray(box[0], dtype=float).copy()
             self.box_hi = np.asarray(box[1], dtype=float).copy()

@@ -127,8 +127,13 @@ class StarBinary(Generator):
         p = self.params
         path = p.star1_file if which == 1 else p.star2_file
         if path is not None:
+            from pathlib import Path
+
             from flecsph.core.io.h5part import read_snapshot
 
+            if not Path(path).is_file():
+                raise ValueError(f"wd_binary: generator.star{which}_file = {path!r}: no such file "
+                                 "(relax a star first, e.g. examples/white_dwarf_relax.par)")
             part, _info = read_snapshot(path)
             if part.dim != 3:
                 raise ValueError(f"wd_binary: star{which}_file {path!r} is {part.dim}D, a 3D star is needed")
