@@ -334,7 +334,7 @@ class TimeOptions(Section):
     initial_time: float = Field(0.0, allow_inf_nan=False, description="Time of the initial data.")
     final_time: float = Field(1.0, allow_inf_nan=False,
                               description="Stop when the time reaches this value; hit exactly "
-                                          "(after initial_time).")
+                                          "(not before initial_time; equal: the initial state alone).")
     initial_iteration: int = Field(0, ge=0, description="Step number of the initial data.")
     final_iteration: Optional[int] = Field(
         None, ge=0, description="Stop after this step (none: stop at final_time only)."
@@ -342,8 +342,8 @@ class TimeOptions(Section):
 
     @model_validator(mode="after")
     def _ends_after_it_starts(self):
-        if not self.final_time > self.initial_time:
-            raise ValueError(f"time.final_time = {self.final_time} must be later than "
+        if self.final_time < self.initial_time:  # equal: the initial state alone
+            raise ValueError(f"time.final_time = {self.final_time} must not be before "
                              f"time.initial_time = {self.initial_time}")
         if self.final_iteration is not None and self.final_iteration < self.initial_iteration:
             raise ValueError(f"time.final_iteration = {self.final_iteration} must not be before "
