@@ -491,10 +491,7 @@ class RunConfigBase(BaseModel):
     def _components_accept_the_run(self):
         for slot in get_registry().slots():
             for comp in self.components(slot):
-                check = getattr(comp, "check_dimension", None)
                 try:
-                    if slot == "force" and check is not None:
-                        check(self.dimension)
                     comp.check_config(self)
                 except ValueError as exc:
                     text = str(exc)

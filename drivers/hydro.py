@@ -135,7 +135,7 @@ class HydroSimulation:
             fresh = "e" not in p.fields  # a checkpoint brings its own e, bitwise
             self.e = p.require("e")
             if fresh:
-                self.e[:] = p.u + 0.5 * np.einsum("ij,ij->i", p.v, p.v)
+                self._e_from_u()
         if config.sph.smoothing_length is not None:
             p.h = np.full(p.n, config.sph.smoothing_length)
         # a viscosity switch keeps alpha and the last div v per particle (saved in
@@ -239,13 +239,10 @@ class HydroSimulation:
         if self.forces:
             with _Timer(self.phases, "external"):
                 from flecsph.core.forces import add_external
-                if self.energy == "total":
-                    # eq. 7 with a body force: de/dt += v . a_ext (else its work would
-                    # come out of u = e - v^2/2: a falling gas would cool)
+                if self.energy == "total":  # its work must enter de/dt: apart, then added
                     a_ext = np.zeros_like(p.a)
                     add_external(self.forces, p.x, v, self.t, a_ext, self.dim)
-                    p.a += a_ext
-                    self.dudt += np.einsum("ij,ij->i", v, a_ext)
+                    self.add_body_acceleration(v, a_ext)
                 else:
                     add_external(self.forces, p.x, v, self.t, p.a, self.dim)
         return v, u
@@ -294,6 +291,18 @@ class HydroSimulation:
         self.p.h = self.etac * (self.p.m / self.p.rho) ** (1.0 / self.dim)
 
     # -- the time step ----------------------------------------------------
+    def _e_from_u(self):
+        """e = u + v^2/2 (total-energy formulation) after u or v was set directly."""
+        self.e[:] = self.p.u + 0.5 * np.einsum("ij,ij->i", self.p.v, self.p.v)
+
+    def add_body_acceleration(self, v, acc):
+        """p.a += acc for a body force (gravity, external, ...); in the total-energy
+        formulation its work enters de/dt (eq. 7 with a body force), else it would
+        come out of u = e - v^2/2."""
+        self.p.a += acc
+        if self.energy == "total":
+            self.dudt += np.einsum("ij,ij->i", v, acc)
+
     def energy_variable(self):
         return self.e if self.energy == "total" else self.p.u
 
@@ -321,7 +330,7 @@ class HydroSimulation:
         self.phases = PhaseTimes()
         p.v, p.u = v, u
         if self.barotropic and self.energy == "total":
-            self.e[:] = p.u + 0.5 * np.einsum("ij,ij->i", p.v, p.v)
+            self._e_from_u()
         self.check(stage="initial data")
         self._update_h_symmetric()
 
@@ -374,7 +383,7 @@ class HydroSimulation:
             if self.barotropic:  # u = u(rho) at the new positions (set in derivatives)
                 p.u = u_pred
                 if self.energy == "total":
-                    self.e[:] = p.u + 0.5 * np.einsum("ij,ij->i", p.v, p.v)
+                    self._e_from_u()
             elif self.energy == "total":
                 self.e[:] = en_new
                 p.u = self.specific_internal_energy(p.v, en_new)
@@ -482,6 +491,7 @@ class Run:
         self.checkpoint_path = self.dir / f"{prefix}.checkpoint.h5"
         self.scalar_path = self.dir / f"{prefix}.scalars.dat"
         self.failed_path = self.dir / f"{prefix}.failed.h5part"
+        self.config_path = self.dir / f"{prefix}.config.par"
         if restart is not None:
             from flecsph.core.io.checkpoint import read_restart
 
@@ -632,8 +642,7 @@ class Run:
         self.writer = SnapshotWriter(self.snapshot_path, sim.dim, self._attrs(),
                                      separate_iterations=out.separate_iterations, start_step=start)
         if self.config_text:  # beside the output, once the run has started well
-            self.snapshot_path.with_name(f"{cfg.output.prefix.rsplit('/', 1)[-1]}.config.par").write_text(
-                f"# the resolved configuration of this run\n{self.config_text}")
+            self.config_path.write_text(f"# the resolved configuration of this run\n{self.config_text}")
         final_time = cfg.time.final_time
         final_iteration = cfg.time.final_iteration
         columns = None

@@ -97,14 +97,11 @@ class HydroGravitySimulation(HydroSimulation):
                 acc = acc + add_correction(self.gradh_tables, p.x, p.m, p.h, p.rho, self.omega,
                                            off, nbr, g.G, np.zeros_like(acc),
                                            parallel=self.parallel)
-            p.a += acc
+            self.add_body_acceleration(v, acc)
             if self.pot.shape[0] != p.n:
                 self.pot = np.zeros(p.n)
             self.pot[:] = res.pot
             self.E_grav = float(res.potential_energy)
-            if self.energy == "total":
-                # eq. 7 with a body force: de/dt = ... + v . a_grav
-                self.dudt += np.einsum("ij,ij->i", v, acc)
 
     def _sort_by_tree(self, tree):
         super()._sort_by_tree(tree)
@@ -157,9 +154,7 @@ class HydroGravitySimulation(HydroSimulation):
                 a_rep = np.zeros_like(p.a)
                 fn(p.x, p.m, p.h, p.c, off, nbr, float(self.driver_options.relax_repulsion),
                    float(self.etac), a_rep)
-                p.a += a_rep
-                if self.energy == "total":  # its work goes into e, as gravity's does
-                    self.dudt += np.einsum("ij,ij->i", v, a_rep)
+                self.add_body_acceleration(v, a_rep)
 
     def advance(self, dt):
         super().advance(dt)
@@ -173,7 +168,7 @@ class HydroGravitySimulation(HydroSimulation):
             gm1 = self.relax_gamma - 1.0
             p.u = p.fields["A"] * p.rho ** gm1 / gm1
         if self.energy == "total":
-            self.e[:] = p.u + 0.5 * np.einsum("ij,ij->i", p.v, p.v)
+            self._e_from_u()
         # the next prediction of u starts from these; the rate is the last one
         self._v_eval = p.v.copy()
 

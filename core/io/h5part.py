@@ -184,6 +184,25 @@ def _write_attrs(target, attrs: dict) -> None:
         target[key] = value
 
 
+def _step_files(prefix: Path) -> dict[int, tuple[Path, str]]:
+    """The step files ``<prefix>_NNNNN.h5part`` that exist: number -> (path, Step# group)."""
+    pattern = re.compile(rf"^{re.escape(prefix.name)}_(\d{{5,}})\.h5part$")
+    found = {}
+    for p in prefix.parent.iterdir():
+        m = pattern.match(p.name)
+        if m is None:
+            continue
+        try:
+            with h5py.File(p, "r") as f:
+                groups = [k for k in f if _STEP_RE.match(k)]
+        except OSError as exc:
+            raise DataFileError(f"{p}: existing step file cannot be read ({exc})") from exc
+        if len(groups) != 1:
+            raise DataFileError(f"{p}: existing step file holds {len(groups)} Step# groups, expected 1")
+        found[int(m.group(1))] = (p, groups[0])
+    return found
+
+
 class SnapshotWriter:
     """Write H5part snapshots ``<prefix>.h5part`` (see the module docstring).
 
@@ -249,7 +268,7 @@ class SnapshotWriter:
         remove_stale_temps(self.prefix.parent, f"{base}_*.h5part")
         remove_stale_temps(self.prefix.parent, f"{base}.h5part")
 
-        existing = self._existing_step_files()
+        existing = _step_files(self.prefix)
         if start_step is None:
             start_step = max(existing) + 1 if existing else 0
         if start_step < 0:
@@ -295,22 +314,6 @@ class SnapshotWriter:
         """Number the next :meth:`write` will give its snapshot."""
         return self._next
 
-    def _existing_step_files(self) -> dict[int, tuple[Path, str]]:
-        pattern = re.compile(rf"^{re.escape(self.prefix.name)}_(\d{{5,}})\.h5part$")
-        found = {}
-        for p in self.prefix.parent.iterdir():
-            m = pattern.match(p.name)
-            if m is None:
-                continue
-            try:
-                with h5py.File(p, "r") as f:
-                    groups = [k for k in f if _STEP_RE.match(k)]
-            except OSError as exc:
-                raise DataFileError(f"{p}: existing step file cannot be read ({exc})") from exc
-            if len(groups) != 1:
-                raise DataFileError(f"{p}: existing step file holds {len(groups)} Step# groups, expected 1")
-            found[int(m.group(1))] = (p, groups[0])
-        return found
 
     @staticmethod
     def resume_step(path, iteration: int) -> int:
@@ -319,22 +322,13 @@ class SnapshotWriter:
         first whose iteration is past ``iteration`` (those after it belong to the
         stretch the restart recomputes)."""
         prefix = _prefix_of(path)
-        pattern = re.compile(rf"^{re.escape(prefix.name)}_(\d{{5,}})\.h5part$")
-        if not prefix.parent.is_dir():
-            return 0
-        numbered = sorted((int(m.group(1)), p) for p in prefix.parent.iterdir()
-                          if (m := pattern.match(p.name)) is not None)
+        existing = _step_files(prefix) if prefix.parent.is_dir() else {}
         keep = 0
-        for n, p in numbered:
-            if n != keep:
-                break  # a gap: keep what is contiguous
-            try:
-                with h5py.File(p, "r") as fh:
-                    groups = [k for k in fh if _STEP_RE.match(k)]
-                    it = int(fh[groups[0]].attrs["iteration"]) if len(groups) == 1 else None
-            except (OSError, KeyError):
-                break
-            if it is None or it > iteration:
+        while keep in existing:  # contiguous from 0
+            p, group = existing[keep]
+            with h5py.File(p, "r") as fh:
+                it = fh[group].attrs.get("iteration")
+            if it is None or int(it) > iteration:
                 break
             keep += 1
         return keep

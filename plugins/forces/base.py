@@ -60,6 +60,10 @@ class Force(Component):
         """The potential per unit mass at ``x``; ``acceleration = -grad potential``."""
         raise NotImplementedError
 
+    def check_config(self, config) -> None:
+        """At validation: the force's options must fit the run's dimension."""
+        self.check_dimension(config.dimension)
+
     def check_dimension(self, dim: int) -> None:
         """Raise ``ValueError`` if the options do not fit a ``dim``-dimensional run."""
         if dim not in self.dimensions:

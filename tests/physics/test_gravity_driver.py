@@ -71,6 +71,7 @@ def _run(tmp_path, formulation="thermokinetic", theta=0.5, steps=30, spin=0.3, e
     run.checkpoint_path = run.dir / f"{prefix}.checkpoint.h5"
     run.scalar_path = run.dir / f"{prefix}.scalars.dat"
     run.failed_path = run.dir / f"{prefix}.failed.h5part"
+    run.config_path = run.dir / f"{prefix}.config.par"
     run.sim = HydroGravitySimulation(cfg, p)
     run.state, run.box = None, None
     sim = run.execute()
