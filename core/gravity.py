@@ -112,6 +112,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from flecsph.core import jit as _jit  # noqa: F401  (cache in the flecsph cache folder, compile lock)
+
 __all__ = ["GravityResult", "SofteningTable", "gravity", "gravity_particles",
            "gravity_direct", "softening_table", "PARALLEL_MIN_PARTICLES"]
 

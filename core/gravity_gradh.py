@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from flecsph.core import jit as _jit  # noqa: F401  (cache in the flecsph cache folder, compile lock)
+
 __all__ = ["GradHTables", "tables", "zeta", "add_correction"]
 
 _INTERVALS = 4096

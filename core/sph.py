@@ -111,6 +111,8 @@ import math
 import numpy as np
 import numba
 from numba import prange
+
+from flecsph.core import jit as _jit  # noqa: F401  (cache in the flecsph cache folder, compile lock)
 from {mod0} import {cls0} as _kernel
 from {mod1} import {cls1} as _eos
 from {mod2} import {cls2} as _visc

@@ -74,6 +74,8 @@ import threading
 import numpy as np
 from numba import njit, prange, set_parallel_chunksize
 
+from flecsph.core import jit as _jit  # noqa: F401  (cache in the flecsph cache folder, compile lock)
+
 from .tree import Tree, build_tree, wrap_positions, _normalise_box, _normalise_periodic
 
 __all__ = ["neighbour_lists", "neighbour_lists_direct", "find_groups"]

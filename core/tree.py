@@ -60,6 +60,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from flecsph.core import jit as _jit  # noqa: F401  (cache in the flecsph cache folder, compile lock)
+
 from . import keys as _keys
 
 __all__ = ["Tree", "build_tree", "wrap_positions", "hash_find", "take"]
