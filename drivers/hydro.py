@@ -11,6 +11,7 @@ run is the single-rank case of the decomposed one (``core/domain.py`` later).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time as _time
 from dataclasses import dataclass, field
@@ -44,7 +45,32 @@ H_COLLAPSE = 1e-4
 
 
 class RunFailure(FlecsphError):
-    """The integration went bad (NaN, negative energy, h collapse, dt below its floor)."""
+    """The integration went bad (NaN, negative energy, h collapse, dt below its floor,
+    coincident particles, Omega <= 0)."""
+
+
+def coincident_pairs(keys, pos):
+    """Pairs ``(i, j)`` (i < j, indices into the key-sorted arrays) of particles at one position.
+
+    Particles at one position have one finest-level key, so they are neighbours in
+    the key order: only runs of equal keys are compared, in O(N) for the usual case
+    of none (and particles that share a finest cell without coinciding cost a sort
+    of those few).
+    """
+    keys = np.asarray(keys)
+    same = np.flatnonzero(keys[1:] == keys[:-1])
+    if same.size == 0:
+        return []
+    cand = np.unique(np.concatenate([same, same + 1]))
+    sub = np.asarray(pos)[cand]
+    order = np.lexsort(sub.T[::-1])
+    s = sub[order]
+    equal = np.flatnonzero(np.all(s[1:] == s[:-1], axis=1))
+    pairs = []
+    for k in equal:
+        i, j = int(cand[order[k]]), int(cand[order[k + 1]])
+        pairs.append((min(i, j), max(i, j)))
+    return pairs
 
 
 @dataclass
@@ -193,12 +219,14 @@ class HydroSimulation:
                     v = v[order]
                     u = u[order]
                     hsearch = hsearch[order]
+                if attempt == 0:
+                    self._check_coincident(tree)
             with _Timer(self.phases, "neighbours"):
                 try:
                     off, nbr = neighbour_lists(tree, ncrit=cfg.tree.ncrit, numbering="tree")
                 except ValueError as exc:  # h too large for the periodic box, ...
                     raise RunFailure(f"step {self.step}, t = {self.t:.6g}: {exc}") from None
-            with _Timer(self.phases, "density"):
+            with _Timer(self.phases, "density"), self._arithmetic("the density pass"):
                 if self.grad_h:
                     maxit = self.formulation.params.h_iterations if variable_h else 0
                     self.loops.density_gather(p.x, p.m, p.h, hsearch, off, nbr, self.box_len,
@@ -218,7 +246,8 @@ class HydroSimulation:
         p.fields.pop("_h0", None)
         self.neighbours = (off, nbr)
         self.tree = tree
-        with _Timer(self.phases, "eos"):
+        self._check_density()
+        with _Timer(self.phases, "eos"), self._arithmetic("the equation of state"):
             if self.barotropic:
                 # P(rho) alone: u is not a state variable but u(rho) from the
                 # first law, so it cannot drift (a surface particle's integrated
@@ -227,12 +256,12 @@ class HydroSimulation:
                 u = self.eos.internal_energy_array(p.rho)
             self.loops.eos_update(p.rho, u, p.P, p.c)
         if self.switch:
-            with _Timer(self.phases, "viscosity switch"):
+            with _Timer(self.phases, "viscosity switch"), self._arithmetic("the viscosity switch"):
                 self._update_switch(v, off, nbr)
             alpha = p.alpha
         else:
             alpha = self._ones
-        with _Timer(self.phases, "forces"):
+        with _Timer(self.phases, "forces"), self._arithmetic("the force pass"):
             self.loops.forces(p.x, v, u, p.m, p.h, p.rho, p.P, p.c, self.omega, alpha, off, nbr,
                               self.box_len, p.a, self.dudt, self.vsig, self.divv)
         self.body_forces(v)
@@ -246,6 +275,55 @@ class HydroSimulation:
                 else:
                     add_external(self.forces, p.x, v, self.t, p.a, self.dim)
         return v, u
+
+    def _where(self):
+        if not self._stepping:
+            return "initial data"
+        return f"step {self.step}, t = {self.t:.6g}"
+
+    def _fields_of(self, i):
+        p = self.p
+        return ", ".join(f"{k} = {float(p.fields[k][i]):.6g}" for k in ("rho", "u", "P", "h", "m"))
+
+    def _check_coincident(self, tree):
+        """Two particles at one position: SPH has no force to part them (r = 0), and
+        their grad-h density has Omega = 0 (a division by zero in the pressure term)."""
+        pairs = coincident_pairs(tree.keys, tree.pos)
+        if not pairs:
+            return
+        i, j = pairs[0]
+        p = self.p
+        ids = sorted((int(p.id[i]), int(p.id[j])))
+        more = f" ({len(pairs)} such pairs in all)" if len(pairs) > 1 else ""
+        raise RunFailure(f"{self._where()}: particles id {ids[0]} and id {ids[1]} are at one position "
+                         f"x = {p.x[i].tolist()}{more}: coincident particles (SPH cannot part them; "
+                         f"move one in the initial data); id {int(p.id[i])}: {self._fields_of(i)}")
+
+    def _check_density(self):
+        """rho and Omega finite and positive after the density pass (P / (Omega rho^2)
+        divides by both)."""
+        p = self.p
+        bad = ~(np.isfinite(p.rho) & (p.rho > 0.0) & np.isfinite(self.omega) & (self.omega > 0.0))
+        if not bad.any():
+            return
+        where = np.flatnonzero(bad)
+        i = int(where[0])
+        others = ", ".join(f"id {int(p.id[k])}" for k in where[1:5]) + (", ..." if where.size > 5 else "")
+        others = f"; also {others}" if others else ""
+        raise RunFailure(f"{self._where()}: particle id {int(p.id[i])} has density rho = {float(p.rho[i]):.6g} "
+                         f"and grad-h factor Omega = {float(self.omega[i]):.6g} (both must be finite and "
+                         f"positive; {where.size} particles in all{others}): x = {p.x[i].tolist()}, "
+                         f"h = {float(p.h[i]):.6g}, m = {float(p.m[i]):.6g}")
+
+    @contextlib.contextmanager
+    def _arithmetic(self, what):
+        """A division by zero (numba raises it as Python does) or an overflow inside a
+        loop becomes a RunFailure naming the pass, never a traceback."""
+        try:
+            yield
+        except ArithmeticError as exc:
+            raise RunFailure(f"{self._where()}: {type(exc).__name__} in {what} ({exc}): "
+                             "the state has gone bad") from None
 
     def body_forces(self, v):
         """Accelerations beyond the SPH pair forces, added to p.a (self-gravity in a subclass).
