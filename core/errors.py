@@ -18,3 +18,12 @@ class UnknownComponentError(FlecsphError, KeyError):
 
 class ConfigError(FlecsphError):
     """A parameter file or --set override that does not validate."""
+
+
+class ParticleError(ValueError):
+    """A core routine found a bad particle; ``index`` is its position in the arrays
+    the routine was given, so a caller that knows the ids can name the particle."""
+
+    def __init__(self, message: str, index: int):
+        super().__init__(message)
+        self.index = int(index)

@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit, prange
 
 from flecsph.core import jit as _jit  # noqa: F401  (cache in the flecsph cache folder, compile lock)
+from flecsph.core.errors import ParticleError
 
 __all__ = [
     "CURVES",
@@ -468,7 +469,7 @@ def check_finite_positions(pos) -> None:
     # isfinite(pos).all() is 10x faster than .all(axis=1); find the index only on failure
     if not np.isfinite(pos).all():
         i = int(np.flatnonzero(~np.isfinite(pos).all(axis=1))[0])
-        raise ValueError(f"particle {i} has a non-finite position {tuple(pos[i])}")
+        raise ParticleError(f"particle at index {i} has a non-finite position {tuple(pos[i])}", i)
 
 
 def encode_cells(coords, curve: str = "morton") -> np.ndarray:

@@ -75,6 +75,7 @@ import numpy as np
 from numba import njit, prange, set_parallel_chunksize
 
 from flecsph.core import jit as _jit  # noqa: F401  (cache in the flecsph cache folder, compile lock)
+from flecsph.core.errors import ParticleError
 
 from .tree import Tree, build_tree, wrap_positions, _normalise_box, _normalise_periodic
 
@@ -553,8 +554,8 @@ def neighbour_lists(tree_or_pos, h=None, *, ncrit: int = 64, nsub: int = 32,
     if not (tree.h > 0).all():
         bad = np.flatnonzero(~(tree.h > 0))
         s = bad[np.argmin(tree.order[bad])]  # the first in the caller's numbering
-        raise ValueError(f"particle {tree.order[s]} has h = {tree.h[s]}; "
-                         "the neighbour search needs h > 0")
+        raise ParticleError(f"particle at index {tree.order[s]} has h = {tree.h[s]}; "
+                            "the neighbour search needs h > 0", tree.order[s])
     _check_half_box(tree, float(tree.h.max()))
 
     groups = find_groups(tree, ncrit)

@@ -61,6 +61,7 @@ import numpy as np
 from numba import njit, prange
 
 from flecsph.core import jit as _jit  # noqa: F401  (cache in the flecsph cache folder, compile lock)
+from flecsph.core.errors import ParticleError
 
 from . import keys as _keys
 
@@ -589,10 +590,10 @@ def build_tree(pos, mass=None, h=None, *, bucket_size: int = 16, curve: str = "m
     _keys.check_finite_positions(pos)
     if not np.isfinite(mass).all():
         i = _first_bad(~np.isfinite(mass))
-        raise ValueError(f"particle {i} has a non-finite mass {mass[i]}")
+        raise ParticleError(f"particle at index {i} has a non-finite mass {mass[i]}", i)
     if not (np.isfinite(h) & (h >= 0)).all():
         i = _first_bad(~(np.isfinite(h) & (h >= 0)))
-        raise ValueError(f"particle {i} has an invalid smoothing length h = {h[i]}")
+        raise ParticleError(f"particle at index {i} has an invalid smoothing length h = {h[i]}", i)
 
     periodic = _normalise_periodic(periodic, D)
     if box is not None:

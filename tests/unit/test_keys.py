@@ -198,7 +198,7 @@ def test_parent_and_child_key_arithmetic(D):
 def test_errors_are_clear():
     x = np.zeros((5, 3))
     x[3, 1] = np.nan
-    with pytest.raises(ValueError, match="particle 3"):
+    with pytest.raises(ValueError, match="particle at index 3"):
         keys.compute_keys(x, 0.0, 1.0)
     with pytest.raises(ValueError, match="unknown space-filling curve"):
         keys.compute_keys(np.zeros((2, 2)), 0.0, 1.0, "peano")

@@ -234,11 +234,11 @@ def test_invalid_inputs():
     pos, h = uniform(20, 3, seed=0)
     bad = pos.copy()
     bad[13] = np.nan
-    with pytest.raises(ValueError, match="particle 13"):
+    with pytest.raises(ValueError, match="particle at index 13"):
         neighbour_lists(bad, h)
     h0 = h.copy()
     h0[5] = 0.0
-    with pytest.raises(ValueError, match="particle 5"):
+    with pytest.raises(ValueError, match="particle at index 5"):
         neighbour_lists(pos, h0)
     with pytest.raises(ValueError, match="half the periodic box"):
         neighbour_lists(pos, np.full(20, 0.6), periodic=True, box=unit_box(3))

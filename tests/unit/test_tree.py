@@ -215,22 +215,27 @@ def test_particles_on_the_box_edge():
 
 
 def test_invalid_inputs_name_the_particle():
+    from flecsph.core.errors import ParticleError
+
     pos = np.random.default_rng(0).random((10, 3))
     bad = pos.copy()
     bad[7, 2] = np.nan
-    with pytest.raises(ValueError, match="particle 7"):
+    with pytest.raises(ParticleError, match="particle at index 7") as exc:
         build_tree(bad)
+    assert exc.value.index == 7  # the caller maps it to the particle's id
     bad[7, 2] = np.inf
-    with pytest.raises(ValueError, match="particle 7"):
+    with pytest.raises(ParticleError, match="particle at index 7"):
         build_tree(bad)
     m = np.ones(10)
     m[4] = np.nan
-    with pytest.raises(ValueError, match="particle 4"):
+    with pytest.raises(ParticleError, match="particle at index 4") as exc:
         build_tree(pos, m)
+    assert exc.value.index == 4
     h = np.ones(10)
     h[2] = -1.0
-    with pytest.raises(ValueError, match="particle 2"):
+    with pytest.raises(ParticleError, match="particle at index 2") as exc:
         build_tree(pos, None, h)
+    assert exc.value.index == 2
     with pytest.raises(ValueError, match="bucket_size"):
         build_tree(pos, bucket_size=0)
     with pytest.raises(ValueError, match="curve"):
