@@ -22,11 +22,59 @@ Nothing in this module imports numba.
 
 from __future__ import annotations
 
+import math
+import unicodedata
 from typing import Any, ClassVar
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, field_validator
 
-__all__ = ["Params", "Component", "SLOTS"]
+__all__ = ["Params", "Component", "SLOTS", "check_option_value", "FLOAT_RANGE", "INT_LIMIT"]
+
+#: Every float option of every component and core section is 0 or has a magnitude in
+#: this range (and is finite): a number beyond it is a typo or a fuzzer, never physics
+#: (CGS scenes reach ~1e51 erg; 1e-100 cubed is still a normal float64, 1e-110 cubed
+#: is not).  Options with a physical meaning have tighter bounds of their own.
+FLOAT_RANGE = (1e-100, 1e100)
+#: every integer option fits a signed 64-bit integer (numba, HDF5 attributes)
+INT_LIMIT = 2**63 - 1
+
+
+def _bad_character(text: str):
+    """The first control character or Unicode line/paragraph separator in ``text``."""
+    for ch in text:
+        if ch != "\t" and unicodedata.category(ch) in ("Cc", "Zl", "Zp"):
+            return ch
+    return None
+
+
+def check_option_value(value):
+    """The checks every option value passes (``ValueError`` otherwise).
+
+    Floats: finite, and 0 or ``FLOAT_RANGE[0] <= |x| <= FLOAT_RANGE[1]`` (no inf, nan,
+    denormals or 1e308); integers: within int64; strings: no control characters (NUL,
+    escape sequences) and no line separators.  Tuples and lists are checked element-wise.
+    """
+    if isinstance(value, bool) or value is None:
+        return value
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise ValueError(f"{value!r} is not a finite number")
+        lo, hi = FLOAT_RANGE
+        if value != 0.0 and not lo <= abs(value) <= hi:
+            raise ValueError(f"{value!r} is out of range: a number is 0 or between {lo:g} and {hi:g} "
+                             "in magnitude")
+    elif isinstance(value, int):
+        if abs(value) > INT_LIMIT:
+            raise ValueError(f"{value} is out of range: an integer option is at most 2^63 - 1 "
+                             "in magnitude")
+    elif isinstance(value, str):
+        ch = _bad_character(value)
+        if ch is not None:
+            raise ValueError(f"{value!r} holds the control character {ch!r}")
+    elif isinstance(value, (tuple, list)):
+        for item in value:
+            check_option_value(item)
+    return value
 
 #: The slots, in the order ``flecsph list`` shows them.  The value is the
 #: plural used by the registration hook (``flecsph_register_kernels``).
@@ -47,9 +95,19 @@ class Params(BaseModel):
     Subclasses declare fields with ``pydantic.Field(default, description=...,
     ge=..., le=...)``.  Unknown options are errors (``extra="forbid"``), and
     values are validated on assignment as well as on construction.
+
+    Every option, whatever its declared bounds, passes :func:`check_option_value`:
+    floats are finite (``allow_inf_nan=False``) and 0 or between 1e-100 and 1e100 in
+    magnitude, integers fit int64, strings hold no control characters.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True,
+                              allow_inf_nan=False)
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _option_value_is_sane(cls, value):
+        return check_option_value(value)
 
     def as_args(self) -> tuple[float, ...]:
         """The numeric options as a tuple of floats, in declaration order.
@@ -241,9 +299,24 @@ class Generator(Component):
     """
 
     slot = "generator"
+    #: the options that set the particle count, most telling first; a refused
+    #: count names those the parameter file set (``flecsph check`` refuses it)
+    size_options: ClassVar[tuple[str, ...]] = ()
 
     def generate(self, config):  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def estimate_particles(self, config) -> int | None:
+        """About how many particles ``generate(config)`` makes (within a factor ~1.5),
+        computed from the options alone, without allocating anything.
+
+        Validation multiplies it by the bytes a particle costs
+        (:data:`flecsph.core.particles.BYTES_PER_PARTICLE`) and refuses a run that
+        could not fit in this machine's memory, or that exceeds
+        :data:`flecsph.core.particles.MAX_PARTICLES`.  ``None``: unknown (the default;
+        e.g. the particles come from a file).
+        """
+        return None
 
     def exact(self, config, x, t):
         """The exact solution at positions ``x`` (N, D) and time ``t``, if one is known.

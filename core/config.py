@@ -31,7 +31,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, model_validator
+from pydantic import (BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator,
+                      model_validator)
 
 from flecsph.core.errors import ConfigError, UnknownComponentError
 from flecsph.core.registry import Registry, get_registry, suggest
@@ -105,11 +106,36 @@ def _unquote(value: str, where: str, key: str) -> str:
     return value
 
 
+#: a parameter file larger than this is refused before it is read (the largest
+#: example is 2 KiB; FleCSPH's files are a few KiB)
+MAX_PARAMETER_FILE_BYTES = 16 * 2**20
+
+
+def _check_value_characters(value: str, where: str, key: str) -> None:
+    """A value with a control character or a line separator is never valid: refuse it here,
+    with its line, whatever the key (a kind, a number, a file name)."""
+    from flecsph.core.component import _bad_character
+
+    ch = _bad_character(value)
+    if ch is not None:
+        raise ConfigError(f"{where}: {key} = {value!r}: the value holds the control character {ch!r}")
+
+
 def parse_text(text: str, file: str = "<text>") -> list[ParamEntry]:
-    """Parse parameter-file text into entries (no validation of keys yet)."""
+    """Parse parameter-file text into entries (no validation of keys yet).
+
+    Lines end at ``\\n`` only (``\\r\\n`` too), as FleCSPH reads them: a form feed,
+    vertical tab or Unicode line separator (U+2028, U+0085, ...) inside a comment is
+    part of the comment (``str.splitlines`` would break the line there).  A UTF-8 byte
+    order mark at the start is ignored.
+    """
     entries: list[ParamEntry] = []
     seen: dict[str, ParamEntry] = {}
-    for lineno, raw in enumerate(text.splitlines(), start=1):
+    if text.startswith("\ufeff"):
+        text = text[1:]
+    for lineno, raw in enumerate(text.split("\n"), start=1):
+        if raw.endswith("\r"):
+            raw = raw[:-1]
         line = _strip_comment(raw).strip()
         if not line:
             continue
@@ -118,11 +144,12 @@ def parse_text(text: str, file: str = "<text>") -> list[ParamEntry]:
             raise ConfigError(f"{where}: expected 'key = value', got {raw.strip()!r} (no '=')")
         key, value = line.split("=", 1)
         key = key.strip()
-        if not _KEY_RE.match(key):
+        if not _KEY_RE.fullmatch(key):
             raise ConfigError(f"{where}: {key!r} is not a valid key (letters, digits, _ and .)")
         value = _unquote(value, where, key)
         if value == "":
             raise ConfigError(f"{where}: {key} has no value")
+        _check_value_characters(value, where, key)
         entry = ParamEntry(key, value, file, lineno)
         if key in seen:
             if key in FLECSPH_KEYS:
@@ -143,16 +170,46 @@ def parse_text(text: str, file: str = "<text>") -> list[ParamEntry]:
 
 
 def parse_file(path) -> list[ParamEntry]:
-    """Read and parse a parameter file; an unreadable file is a ConfigError."""
+    """Read and parse a parameter file; an unreadable file is a ConfigError.
+
+    Only a regular file of at most :data:`MAX_PARAMETER_FILE_BYTES` is read (a FIFO
+    would block, ``/dev/zero`` would never end); bytes that are not UTF-8 are an error
+    naming their line.
+    """
+    import os
+    import stat
+
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        st = os.stat(path)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such parameter file") from None
-    except IsADirectoryError:
-        raise ConfigError(f"{path}: is a directory, not a parameter file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: cannot read parameter file: {exc}") from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the name
+        raise ConfigError(f"{path}: cannot read parameter file: {getattr(exc, 'strerror', None) or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ConfigError(f"{path}: is a directory, not a parameter file")
+    if not stat.S_ISREG(st.st_mode):
+        what = ("a FIFO" if stat.S_ISFIFO(st.st_mode) else "a character device" if stat.S_ISCHR(st.st_mode)
+                else "a block device" if stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode)
+                else "not a regular file")
+        raise ConfigError(f"{path}: is {what}, not a regular file: a parameter file must be a regular file")
+    limit = MAX_PARAMETER_FILE_BYTES
+    if st.st_size > limit:
+        raise ConfigError(f"{path}: {st.st_size} bytes; a parameter file has at most {limit // 2**20} MiB")
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read parameter file: {exc.strerror or exc}") from None
+    if len(data) > limit:  # it grew since the stat
+        raise ConfigError(f"{path}: more than {limit // 2**20} MiB; a parameter file has at most that")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise ConfigError(f"{path}:{line}: not UTF-8 text: byte 0x{data[exc.start]:02x} at column "
+                          f"{column} ({exc.reason})") from None
     return parse_text(text, str(path))
 
 
@@ -164,9 +221,11 @@ def parse_overrides(overrides) -> list[ParamEntry]:
             raise ConfigError(f"--set {item!r}: expected key=value")
         key, value = item.split("=", 1)
         key = key.strip()
-        if not _KEY_RE.match(key):
+        if not _KEY_RE.fullmatch(key):
             raise ConfigError(f"--set {item!r}: {key!r} is not a valid key")
-        entries.append(ParamEntry(key, _unquote(value, "--set", key), "--set", 0))
+        value = _unquote(value, "--set", key)
+        _check_value_characters(value, "--set", key)
+        entries.append(ParamEntry(key, value, "--set", 0))
     return entries
 
 
@@ -325,16 +384,74 @@ def translate_flecsph(entries: list[ParamEntry]) -> list[ParamEntry]:
 class Section(BaseModel):
     """A core section of the parameter file (``time.``, ``output.``, ...)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True, allow_inf_nan=False)
+
+    @field_validator("*", mode="after")
+    @classmethod
+    def _option_value_is_sane(cls, value):
+        # finite floats of sane magnitude, int64 integers, no control characters
+        from flecsph.core.component import check_option_value
+
+        return check_option_value(value)
+
+
+#: bounds of the core's dimensional options: a length, time or time step beyond
+#: them is a typo (the age of the universe is 4e17 s, a proton 1e-13 cm)
+LENGTH_RANGE = (1e-30, 1e30)
+TIME_LIMIT = 1e30
+
+#: the longest suffix flecsph appends to output.prefix (``.checkpoint.h5part`` and a
+#: temp-file tag), kept free within the 255-byte limit of a file name
+PREFIX_SUFFIX_RESERVE = 40
+MAX_PATH_BYTES = 1024
+
+
+def check_output_path(value: str, key: str, *, folder: bool = False) -> str:
+    """A safe output path: not empty; no NUL, control characters or line separators;
+    each component at most 255 bytes (the prefix's last one 255 - 40, for the suffixes
+    appended to it), 1024 bytes in all; as a prefix (``folder=False``) its last
+    component names a visible file: not ``.`` or ``..``, no trailing ``/``, not
+    starting with ``.`` (``out/.`` would write the hidden ``out/..h5part``).
+    Subfolders (``out/sod``) are fine."""
+    from flecsph.core.component import _bad_character
+
+    if value == "" or value.strip() == "":
+        raise ValueError(f"{key} is empty")
+    ch = _bad_character(value)
+    if ch is not None:
+        raise ValueError(f"{key} = {value!r} holds the control character {ch!r}")
+    size = len(value.encode("utf-8", "surrogatepass"))
+    if size > MAX_PATH_BYTES:
+        raise ValueError(f"{key} is {size} bytes long; at most {MAX_PATH_BYTES}")
+    parts = value.split("/")
+    for i, part in enumerate(parts):
+        n = len(part.encode("utf-8", "surrogatepass"))
+        room = 255 if (folder or i < len(parts) - 1) else 255 - PREFIX_SUFFIX_RESERVE
+        if n > room:
+            raise ValueError(f"{key} = {value[:40]!r}...: a path component of {n} bytes; at most {room}")
+    if not folder:
+        last = parts[-1]
+        if last == "":
+            raise ValueError(f"{key} = {value!r} ends with '/': give a file name prefix "
+                             f"(e.g. {value.rstrip('/') or 'out'}/run)")
+        if last in (".", ".."):
+            raise ValueError(f"{key} = {value!r} names a folder, not a file name prefix "
+                             f"(e.g. {value}/run)")
+        if last.startswith("."):
+            raise ValueError(f"{key} = {value!r} would write hidden files ({last}.h5part): "
+                             "a prefix's file name must not start with '.'")
+    return value
 
 
 class TimeOptions(Section):
     """Time stepping (consumed by the drivers)."""
 
-    initial_time: float = Field(0.0, allow_inf_nan=False, description="Time of the initial data.")
-    final_time: float = Field(1.0, allow_inf_nan=False,
+    initial_time: float = Field(0.0, ge=-TIME_LIMIT, le=TIME_LIMIT,
+                                description="Time of the initial data (|t| <= 1e30).")
+    final_time: float = Field(1.0, ge=-TIME_LIMIT, le=TIME_LIMIT,
                               description="Stop when the time reaches this value; hit exactly "
-                                          "(not before initial_time; equal: the initial state alone).")
+                                          "(not before initial_time; equal: the initial state alone; "
+                                          "|t| <= 1e30).")
     initial_iteration: int = Field(0, ge=0, description="Step number of the initial data.")
     final_iteration: Optional[int] = Field(
         None, ge=0, description="Stop after this step (none: stop at final_time only)."
@@ -349,11 +466,13 @@ class TimeOptions(Section):
             raise ValueError(f"time.final_iteration = {self.final_iteration} must not be before "
                              f"time.initial_iteration = {self.initial_iteration}")
         return self
-    initial_dt: float = Field(1e-3, gt=0, description="First time step; the fixed step when adaptive = no.")
+    initial_dt: float = Field(1e-3, ge=LENGTH_RANGE[0], le=TIME_LIMIT,
+                              description="First time step; the fixed step when adaptive = no "
+                                          "(1e-30 to 1e30).")
     cfl_factor: float = Field(
-        0.3, gt=0, le=2.0,
+        0.3, ge=1e-4, le=2.0,
         description="Courant factor of the adaptive step, in units of the kernel's resolution "
-                    "length h / width (FleCSPH timestep_cfl_factor).",
+                    "length h / width (FleCSPH timestep_cfl_factor; 1e-4 to 2).",
     )
     adaptive: bool = Field(True, description="Adapt the global step (CFL and acceleration criteria).")
 
@@ -362,12 +481,34 @@ class OutputOptions(Section):
     """Output cadence and file names (H5part snapshots, the scalar log)."""
 
     h5data_dt: Optional[float] = Field(
-        None, gt=0, description="Also a snapshot every this much time, hit exactly (none: by step only)."
+        None, ge=LENGTH_RANGE[0], le=TIME_LIMIT,
+        description="Also a snapshot every this much time, hit exactly (none: by step only; "
+                    "1e-30 to 1e30).",
     )
-    prefix: str = Field("output_data", min_length=1, description="Snapshots go to <prefix>.h5part.")
+    prefix: str = Field("output_data", min_length=1,
+                        description="Snapshots go to <prefix>.h5part; subfolders are made (out/sod). "
+                                    "Not empty, no control characters, no trailing '/', its file name "
+                                    "not starting with '.', at most 215 bytes per name, 1024 in all.")
     initial_data_prefix: str = Field(
-        "initial_data", min_length=1, description="`flecsph generate` writes <initial_data_prefix>.h5part."
+        "initial_data", min_length=1,
+        description="`flecsph generate` writes <initial_data_prefix>.h5part (the rules of prefix).",
     )
+    checkpoint_dir: Optional[str] = Field(
+        None, min_length=1,
+        description="A folder for checkpoints (e.g. on another disk): when set, every checkpoint "
+                    "is written there instead of beside the output; none: beside the output.",
+    )
+
+    @field_validator("prefix", "initial_data_prefix")
+    @classmethod
+    def _safe_prefix(cls, value, info):
+        return check_output_path(value, f"output.{info.field_name}")
+
+    @field_validator("checkpoint_dir")
+    @classmethod
+    def _safe_folder(cls, value):
+        return None if value is None else check_output_path(value, "output.checkpoint_dir", folder=True)
+
     h5data_every: int = Field(10, ge=0, description="Snapshot every this many steps (0: never).")
     scalar_every: int = Field(10, ge=0, description="Scalar log every this many steps (0: never).")
     screen_every: int = Field(1, ge=0, description="Progress line every this many steps (0: never).")
@@ -382,15 +523,16 @@ class SPHOptions(Section):
     """Smoothing lengths (paper eq. 8)."""
 
     eta: float = Field(
-        1.5, gt=0, le=5,
+        1.5, ge=0.05, le=5,
         description="h = eta * kernel width * (m/rho)^(1/D); kernel width = support / (2 sigma) "
                     "(Dehnen & Aly 2012), so one eta means one resolution for every kernel. "
                     "1.5 (FleCSPH's default) keeps the Wendland kernels' density bias near 1e-3; "
-                    "the cubic spline is best at 1.2.",
+                    "the cubic spline is best at 1.2 (0.05 to 5).",
     )
     variable_h: bool = Field(True, description="Adapt h per particle (eq. 8); no: one h for all.")
     smoothing_length: Optional[float] = Field(
-        None, gt=0, description="A constant smoothing length (support radius); none: from eta."
+        None, ge=LENGTH_RANGE[0], le=LENGTH_RANGE[1],
+        description="A constant smoothing length (support radius; 1e-30 to 1e30); none: from eta.",
     )
 
 
@@ -414,8 +556,8 @@ class GravityOptions(Section):
     """Self-gravity by the fast multipole method (used by driver = hydro_gravity only)."""
 
     G: float = Field(
-        1.0, gt=0,
-        description="Gravitational constant in the run's units (6.674e-8 for CGS scenes).",
+        1.0, ge=1e-30, le=1e30,
+        description="Gravitational constant in the run's units (6.674e-8 for CGS scenes; 1e-30 to 1e30).",
     )
     theta: float = Field(
         0.5, ge=0, le=1.5,
@@ -442,9 +584,21 @@ class GravityOptions(Section):
     )
 
 
+class InputOptions(Section):
+    """What an input file (initial_data, --restart) may do."""
+
+    allow_external: bool = Field(
+        False,
+        description="Follow HDF5 external links and external raw storage in initial_data and "
+                    "--restart files (no: such a file is refused; it could copy another file's "
+                    "bytes into the outputs).",
+    )
+
+
 SECTIONS: dict[str, type[Section]] = {
     "time": TimeOptions,
     "output": OutputOptions,
+    "input": InputOptions,
     "sph": SPHOptions,
     "tree": TreeOptions,
     "boundary": BoundaryOptions,
@@ -470,6 +624,41 @@ class RunConfigBase(BaseModel):
         None, min_length=1,
         description="An H5part file to start from (its last step) instead of a generator.",
     )
+
+    @field_validator("initial_data")
+    @classmethod
+    def _plain_file_name(cls, value):
+        from flecsph.core.component import check_option_value
+
+        return check_option_value(value)
+
+    @model_validator(mode="after")
+    def _particles_fit(self):
+        """Refuse a generator's particle count beyond MAX_PARTICLES or this machine's
+        memory before anything is allocated (``check`` and ``run`` alike)."""
+        from flecsph.core.particles import MAX_PARTICLES, machine_memory, run_memory
+
+        gen = self.component("generator") if getattr(self, "generator", None) is not None else None
+        if gen is None or self.initial_data is not None:
+            return self
+        try:
+            n = gen.estimate_particles(self)
+        except Exception:  # noqa: BLE001 - an estimate never stops validation; generate() decides
+            n = None
+        if n is None:
+            return self
+        need = run_memory(n, self.dimension)
+        have = machine_memory()
+        if n <= MAX_PARTICLES and (have is None or need <= have):
+            return self
+        names = _size_options_set(gen, self.generator)
+        what = ", ".join(f"generator.{k} = {_format(getattr(gen.params, k))}" for k in names)
+        what = what or f"generator {gen.name}"
+        if n > MAX_PARTICLES:
+            raise ValueError(f"{what}: about {n:.2g} particles, more than the {MAX_PARTICLES:.3g} "
+                             f"(2^31) a run can hold")
+        raise ValueError(f"{what}: about {n:.2g} particles, ~{_gib(need)} GiB, more than this "
+                         f"machine's {_gib(have)} GiB")
 
     @model_validator(mode="after")
     def _dimensions_supported(self):
@@ -522,6 +711,29 @@ class RunConfigBase(BaseModel):
             cls = reg.get(slot, sel.kind)
             out.append(cls(cls.Params(**sel.model_dump(exclude={"kind"}))))
         return out
+
+
+def _gib(nbytes: float) -> str:
+    g = nbytes / 2**30
+    return f"{g:.3g}" if g < 1000 else f"{g:.0f}"
+
+
+def _size_options_set(gen, selection) -> list[str]:
+    """The generator's size options that were set, the furthest from its default first."""
+    import math
+
+    fields = type(gen.params).model_fields
+    chosen = []
+    for name in getattr(gen, "size_options", ()):
+        if name not in selection.model_fields_set or name not in fields:
+            continue
+        value, default = getattr(gen.params, name), fields[name].default
+        try:
+            ratio = abs(math.log(abs(float(value)) / abs(float(default))))
+        except (TypeError, ValueError, ZeroDivisionError, ArithmeticError):
+            ratio = 0.0
+        chosen.append((ratio, name))
+    return [name for _, name in sorted(chosen, key=lambda t: -t[0])]
 
 
 def _selection_model(slot: str, kind: str, cls) -> type[BaseModel]:

@@ -11,10 +11,39 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Particles", "VECTOR_FIELDS", "SCALAR_FIELDS"]
+__all__ = ["Particles", "VECTOR_FIELDS", "SCALAR_FIELDS", "BYTES_PER_PARTICLE", "MAX_PARTICLES",
+           "run_memory", "machine_memory"]
 
 VECTOR_FIELDS = ("x", "v", "a")
 SCALAR_FIELDS = ("m", "rho", "u", "P", "h", "c")
+
+#: Peak memory of a hydro run per particle, by dimension (bytes): fields, sort keys,
+#: tree, neighbour lists and the step's scratch arrays.  Measured as the growth of the
+#: peak RSS of ``flecsph run examples/sedov_3d.par --set dimension=D`` (3 steps,
+#: wendland_c4, eta 1.5) between two particle counts, so that numba and the
+#: interpreter cancel out: 3D 8000 -> 110592 particles, 388 -> 817 MB: 4280 B;
+#: 2D 10^4 -> 1.6 10^5, 257 -> 434 MB: 1200 B; 1D 2000 -> 10^5, 231 -> 331 MB:
+#: 1040 B.  Rounded up (more neighbours, e.g. a larger eta, cost more).
+BYTES_PER_PARTICLE = {1: 1100, 2: 1300, 3: 4400}
+#: a run never holds more particles than this (int32 indices in the neighbour lists
+#: and tree; 2^31 particles are ~5 TB in 3D anyway)
+MAX_PARTICLES = 2**31
+
+
+def run_memory(n: int, dim: int) -> float:
+    """Bytes a hydro run of ``n`` particles in ``dim`` dimensions needs at its peak (about)."""
+    return float(n) * BYTES_PER_PARTICLE.get(dim, BYTES_PER_PARTICLE[3])
+
+
+def machine_memory() -> int | None:
+    """This machine's physical memory in bytes (None where the OS does not say)."""
+    import os
+
+    try:
+        pages, size = os.sysconf("SC_PHYS_PAGES"), os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+    return pages * size if pages > 0 and size > 0 else None
 
 
 class Particles:

@@ -52,7 +52,7 @@ class MyParams(Params):
     # (gt/ge/lt/le) wherever a value would make the formulas meaningless.
     # Bad values are then rejected when the parameter file is read, not
     # deep inside a run.  The declaration order is the order in ``args``.
-    gamma: float = Field(5.0 / 3.0, gt=1.0, description="adiabatic index (dimensionless)")
+    gamma: float = Field(5.0 / 3.0, gt=1.0, le=10.0, description="adiabatic index (dimensionless)")
 
 
 @helper

@@ -24,8 +24,8 @@ __all__ = ["Ideal", "IdealParams"]
 
 class IdealParams(Params):
     gamma: float = Field(
-        1.4, gt=1.0,
-        description="adiabatic index Gamma = c_p / c_v (dimensionless; 5/3 monatomic, 7/5 diatomic)",
+        1.4, gt=1.0, le=10.0,
+        description="adiabatic index Gamma = c_p / c_v (dimensionless, 1 < Gamma <= 10; 5/3 monatomic, 7/5 diatomic)",
     )
 
 

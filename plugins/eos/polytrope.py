@@ -49,7 +49,7 @@ def _power_law_range(log_k: float, gamma: float, lo: float = 1e-30, hi: float = 
 
 class PolytropeParams(Params):
     gamma: float = Field(
-        5.0 / 3.0, gt=1.0,
+        5.0 / 3.0, gt=1.0, le=10.0,
         description="polytropic exponent Gamma = 1 + 1/n (dimensionless); 5/3 is n = 3/2",
     )
     K: float = Field(
@@ -102,10 +102,10 @@ class TwoPiecePolytropeParams(Params):
         description="polytropic constant below rho_t, P = K1 rho^gamma1 (units of P / rho^gamma1)",
     )
     gamma1: float = Field(
-        5.0 / 3.0, gt=1.0, description="polytropic exponent below rho_t (dimensionless)"
+        5.0 / 3.0, gt=1.0, le=10.0, description="polytropic exponent below rho_t (dimensionless)"
     )
     gamma2: float = Field(
-        2.5, gt=1.0, description="polytropic exponent above rho_t (dimensionless)"
+        2.5, gt=1.0, le=10.0, description="polytropic exponent above rho_t (dimensionless)"
     )
     rho_t: float = Field(
         1.0, gt=0.0,

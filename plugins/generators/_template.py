@@ -72,7 +72,7 @@ from pydantic import Field
 
 from flecsph.core.component import Generator, Params
 from flecsph.core.particles import Particles
-from flecsph.plugins.generators.lattice import adiabatic_index, fill_box, smoothing_lengths
+from flecsph.plugins.generators.lattice import adiabatic_index, estimate_box_count, fill_box, smoothing_lengths
 
 
 class MySetupParams(Params):
@@ -81,7 +81,7 @@ class MySetupParams(Params):
     # rejected when the parameter file is read, not deep inside a run.
     lattice_nx: int = Field(32, ge=2, le=100_000, description="particles along box_length")
     lattice_type: Literal[0, 1, 2] = Field(0, description="0: cubic; 1: triangular/HCP; 2: triangular/FCC")
-    box_length: float = Field(1.0, gt=0, description="extent of the cube (length)")
+    box_length: float = Field(1.0, ge=1e-30, le=1e30, description="extent of the cube (length); 1e-30 to 1e30")
     rho_initial: float = Field(1.0, gt=0, description="density")
     pressure_initial: float = Field(1.0, gt=0, description="pressure")
 
@@ -97,6 +97,14 @@ class MySetup(Generator):
     citation = "Author A., Journal 1, 1 (2000)"  # where the set-up comes from
     Params = MySetupParams
     dimensions = (1, 2, 3)  # the dimensions generate() supports
+    size_options = ("lattice_nx", "box_length")  # named when the particle count is refused
+
+    def estimate_particles(self, config) -> int:
+        # about how many particles generate() makes, without making them: validation
+        # (flecsph check) refuses a count beyond 2^31 or this machine's memory
+        p = self.params
+        return estimate_box_count([p.box_length] * config.dimension, p.box_length / p.lattice_nx,
+                                  p.lattice_type)
 
     def generate(self, config) -> Particles:
         p = self.params

@@ -121,6 +121,14 @@ class StarBinary(Generator):
     )
     Params = StarBinaryParams
     dimensions = (3,)
+    size_options = ("n_particles1", "n_particles2")
+
+    def estimate_particles(self, config) -> int | None:
+        """The generated stars' n_particles; a star from a file: unknown (None)."""
+        p = self.params
+        if p.star1_file is not None or p.star2_file is not None:
+            return None
+        return p.n_particles1 + p.n_particles2
 
     def _star(self, config, which: int) -> tuple[Particles, float]:
         """Star ``which`` (1 or 2) at rest at the origin, and its radius (the farthest particle)."""

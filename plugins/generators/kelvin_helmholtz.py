@@ -12,6 +12,7 @@ from flecsph.core.component import Generator, Params
 from flecsph.core.particles import Particles
 from flecsph.plugins.generators.lattice import (
     adiabatic_index,
+    estimate_box_count,
     fill_box,
     smoothing_lengths,
 )
@@ -45,9 +46,9 @@ class KelvinHelmholtzParams(Params):
     lattice_type: Literal[0, 1, 2] = Field(
         0, description="0: square/cubic; 1: triangular (2D) / HCP (3D); 2: triangular (2D) / FCC (3D)"
     )
-    box_length: float = Field(1.0, gt=0, description="extent along x, the flow direction (length)")
-    box_width: float = Field(1.0, gt=0, description="extent along y, across the layers (length)")
-    box_height: float = Field(1.0, gt=0, description="extent along z in 3D (length)")
+    box_length: float = Field(1.0, ge=1e-30, le=1e30, description="extent along x, the flow direction (length); 1e-30 to 1e30")
+    box_width: float = Field(1.0, ge=1e-30, le=1e30, description="extent along y, across the layers (length); 1e-30 to 1e30")
+    box_height: float = Field(1.0, ge=1e-30, le=1e30, description="extent along z in 3D (length); 1e-30 to 1e30")
     rho_initial: float = Field(1.0, gt=0, description="density rho1 of the outer layers")
     KH_density_ratio: float = Field(2.0, gt=0, description="rho2 / rho1: density of the middle layer over rho1")
     pressure_initial: float = Field(2.5, gt=0, description="uniform pressure P")
@@ -55,10 +56,10 @@ class KelvinHelmholtzParams(Params):
         1.0, description="shear U1 - U2: the outer layers move at +flow_velocity/2, the middle at -flow_velocity/2"
     )
     KH_interface_width: float = Field(
-        0.025, gt=0, description="ramp width L of McNally et al. eq. (1) (length)"
+        0.025, ge=1e-30, le=1e30, description="ramp width L of McNally et al. eq. (1) (length); 1e-30 to 1e30"
     )
     KH_A: float = Field(0.01, description="amplitude of the seed v_y = KH_A sin(2 pi x / KH_lambda) (velocity)")
-    KH_lambda: float = Field(0.5, gt=0, description="wavelength of the seed mode along x (length)")
+    KH_lambda: float = Field(0.5, ge=1e-30, le=1e30, description="wavelength of the seed mode along x (length); 1e-30 to 1e30")
     lattice_perturbation_amplitude: float = Field(
         0.0, ge=0, lt=0.5, description="random jitter of the lattice, in units of the spacing"
     )
@@ -124,6 +125,13 @@ class KelvinHelmholtz(Generator):
         "Robertson B.E. et al., MNRAS 401, 2463 (2010)"
     )
     Params = KelvinHelmholtzParams
+    size_options = ("lattice_nx", "box_width", "box_height", "box_length")
+
+    def estimate_particles(self, config) -> int:
+        """``n(s)`` times the box's volume, ``s = box_length / lattice_nx``."""
+        p = self.params
+        extent = [p.box_length, p.box_width, p.box_height][: config.dimension]
+        return estimate_box_count(extent, p.box_length / p.lattice_nx, p.lattice_type)
     dimensions = (2, 3)
 
     def density(self, y):

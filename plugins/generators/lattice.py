@@ -78,6 +78,8 @@ __all__ = [
     "smoothing_lengths",
     "adiabatic_index",
     "selected_forces",
+    "estimate_box_count",
+    "estimate_ball_count",
 ]
 
 #: lattice_type -> name in 1D, 2D, 3D
@@ -391,6 +393,23 @@ circle = sphere
 
 # ---------------------------------------------------------------------------
 # helpers shared by the generators
+
+
+def estimate_box_count(lengths: Sequence[float], spacing: float, lattice_type: int = 0) -> int:
+    """About how many particles :func:`fill_box` puts in a box of ``lengths``, without
+    making them: ``n(s)`` times the volume, each axis at least one spacing long (the
+    generators' estimate of their particle count, :meth:`Generator.estimate_particles`)."""
+    lengths = [float(v) for v in lengths]
+    dim = len(lengths)
+    cell = unit_cell(lattice_type, dim)
+    units = math.prod(max(1.0, length / spacing) for length in lengths)
+    return int(round(cell.number_density * units))
+
+
+def estimate_ball_count(dim: int, radius: float, spacing: float, lattice_type: int = 0) -> int:
+    """About how many particles :func:`sphere` keeps: ``n(s)`` times the ball's volume."""
+    return max(1, int(round(unit_cell(lattice_type, dim).number_density
+                            * ball_volume(dim, radius / spacing))))
 
 
 def smoothing_lengths(config, m: np.ndarray, rho: np.ndarray) -> np.ndarray:

@@ -11,6 +11,8 @@ from flecsph.core.component import Generator, Params
 from flecsph.core.particles import Particles
 from flecsph.plugins.generators.lattice import (
     adiabatic_index,
+    estimate_ball_count,
+    estimate_box_count,
     fill_box,
     smoothing_lengths,
     sphere,
@@ -28,10 +30,10 @@ class NohParams(Params):
         0, description="0: cubic; 1: triangular (2D) / HCP (3D); 2: triangular (2D) / FCC (3D)"
     )
     domain_type: Literal[0, 1] = Field(1, description="0: box; 1: sphere (circle in 2D) of radius sphere_radius")
-    box_length: float = Field(1.0, gt=0, description="extent along x when domain_type = 0 (length)")
-    box_width: float = Field(1.0, gt=0, description="extent along y, 2D and 3D (length)")
-    box_height: float = Field(1.0, gt=0, description="extent along z, 3D (length)")
-    sphere_radius: float = Field(0.5, gt=0, description="radius of the domain when domain_type = 1 (length)")
+    box_length: float = Field(1.0, ge=1e-30, le=1e30, description="extent along x when domain_type = 0 (length); 1e-30 to 1e30")
+    box_width: float = Field(1.0, ge=1e-30, le=1e30, description="extent along y, 2D and 3D (length); 1e-30 to 1e30")
+    box_height: float = Field(1.0, ge=1e-30, le=1e30, description="extent along z, 3D (length); 1e-30 to 1e30")
+    sphere_radius: float = Field(0.5, ge=1e-30, le=1e30, description="radius of the domain when domain_type = 1 (length); 1e-30 to 1e30")
     rho_initial: float = Field(1.0, gt=0, description="density of the infalling gas")
     pressure_initial: float = Field(1e-6, gt=0, description="pressure of the infalling gas (cold: ~0)")
     noh_infall_velocity: float = Field(1.0, gt=0, description="infall speed V towards the origin (velocity)")
@@ -72,6 +74,17 @@ class Noh(Generator):
     summary = "Noh implosion: uniform cold gas falling radially onto the centre at noh_infall_velocity"
     citation = "Noh W.F., J. Comput. Phys. 72, 78 (1987)"
     Params = NohParams
+    size_options = ("lattice_nx", "box_width", "box_height", "box_length", "sphere_radius")
+
+    def estimate_particles(self, config) -> int:
+        """``n(s)`` times the box's (or ball's) volume, ``s = length / lattice_nx``."""
+        p = self.params
+        dim = config.dimension
+        if p.domain_type == 1:
+            return estimate_ball_count(dim, p.sphere_radius, 2.0 * p.sphere_radius / p.lattice_nx,
+                                       p.lattice_type)
+        extent = [p.box_length, p.box_width, p.box_height][:dim]
+        return estimate_box_count(extent, p.box_length / p.lattice_nx, p.lattice_type)
 
     def generate(self, config) -> Particles:
         p = self.params

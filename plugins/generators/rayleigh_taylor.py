@@ -13,6 +13,7 @@ from flecsph.core.component import Generator, Params
 from flecsph.core.particles import Particles
 from flecsph.plugins.generators.lattice import (
     adiabatic_index,
+    estimate_box_count,
     fill_box,
     selected_forces,
     smoothing_lengths,
@@ -44,9 +45,9 @@ class RayleighTaylorParams(Params):
     lattice_type: Literal[0, 1, 2] = Field(
         0, description="0: square/cubic; 1: triangular (2D) / HCP (3D); 2: triangular (2D) / FCC (3D)"
     )
-    box_length: float = Field(0.5, gt=0, description="extent along x, periodic (length)")
-    box_width: float = Field(1.0, gt=0, description="extent along y, between the walls; gravity is along -y (length)")
-    box_height: float = Field(0.5, gt=0, description="extent along z in 3D, periodic (length)")
+    box_length: float = Field(0.5, ge=1e-30, le=1e30, description="extent along x, periodic (length); 1e-30 to 1e30")
+    box_width: float = Field(1.0, ge=1e-30, le=1e30, description="extent along y, between the walls; gravity is along -y (length); 1e-30 to 1e30")
+    box_height: float = Field(0.5, ge=1e-30, le=1e30, description="extent along z in 3D, periodic (length); 1e-30 to 1e30")
     rho_initial: float = Field(1.0, gt=0, description="density rho_l of the light gas (below)")
     KH_density_ratio: float = Field(
         2.0, gt=1.0, description="rho_h / rho_l: the heavy gas above over the light below (FleCSPH's key)"
@@ -56,9 +57,9 @@ class RayleighTaylorParams(Params):
         None, gt=0,
         description="g (length/time^2), the field is -g e_y; none: the g of the selected uniform_gravity force",
     )
-    RT_interface_width: float = Field(0.025, gt=0, description="width Delta of the logistic density step (length)")
+    RT_interface_width: float = Field(0.025, ge=1e-30, le=1e30, description="width Delta of the logistic density step (length); 1e-30 to 1e30")
     RT_A: float = Field(0.025, description="amplitude of the seed mode; the peak of v_y is 4 RT_A (velocity)")
-    RT_lambda: float = Field(0.25, gt=0, description="wavelength of the seed mode along x (and z) (length)")
+    RT_lambda: float = Field(0.25, ge=1e-30, le=1e30, description="wavelength of the seed mode along x (and z) (length); 1e-30 to 1e30")
     RT_envelope: float = Field(
         0.2, gt=0, description="half-height of the band |y - y_i| < RT_envelope that carries the seed (length)"
     )
@@ -134,6 +135,13 @@ class RayleighTaylor(Generator):
         "J. Comput. Phys. 332, 160 (2017); Chandrasekhar S., Hydrodynamic and Hydromagnetic Stability (1961), ch. X"
     )
     Params = RayleighTaylorParams
+    size_options = ("lattice_nx", "box_width", "box_height", "box_length")
+
+    def estimate_particles(self, config) -> int:
+        """``n(s)`` times the box's volume, ``s = box_length / lattice_nx``."""
+        p = self.params
+        extent = [p.box_length, p.box_width, p.box_height][: config.dimension]
+        return estimate_box_count(extent, p.box_length / p.lattice_nx, p.lattice_type)
     dimensions = (2, 3)
 
     def gravity(self, config) -> float:

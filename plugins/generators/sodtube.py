@@ -77,12 +77,12 @@ class SodParams(Params):
         300, ge=6, le=10_000_000,
         description="particles along box_length at the density of state 1",
     )
-    box_length: float = Field(3.0, gt=0, description="length of the tube along x")
+    box_length: float = Field(3.0, ge=1e-30, le=1e30, description="length of the tube along x; 1e-30 to 1e30")
     box_width: float = Field(
-        0.1, gt=0, description="extent along y (2D, 3D); rounded to whole lattice cells"
+        0.1, ge=1e-30, le=1e30, description="extent along y (2D, 3D); rounded to whole lattice cells; 1e-30 to 1e30"
     )
     box_height: float = Field(
-        0.1, gt=0, description="extent along z (3D); rounded to whole lattice cells"
+        0.1, ge=1e-30, le=1e30, description="extent along z (3D); rounded to whole lattice cells; 1e-30 to 1e30"
     )
     equal_mass: bool = Field(True, description="equal-mass particles (else equal spacing)")
     lattice_type: Literal[0, 1, 2] = Field(
@@ -104,6 +104,20 @@ class SodTube(Generator):
     summary = "Sod shock tube and Toro's tests 2-5, Noh-like test 6 (FleCSPH sodtest_num)"
     citation = "Sod G.A., J. Comput. Phys. 27, 1 (1978); Toro E.F., Riemann Solvers (2009), table 4.1"
     Params = SodParams
+    size_options = ("lattice_nx", "box_width", "box_height", "box_length")
+
+    def estimate_particles(self, config) -> int:
+        """The centre third holds ``lattice_nx / 3`` rows of ``widths / s1`` particles;
+        each outer third ``rho2 / rho1`` of that with equal masses, as many without."""
+        p = self.params
+        dim = config.dimension
+        (rho1, _, _), (rho2, _, _), _ = self.states()
+        n1 = max(2, round(p.lattice_nx / 3))
+        s1 = (p.box_length / 3) / n1
+        widths = [p.box_width, p.box_height][: dim - 1]
+        centre = n1 * math.prod(max(1.0, w / s1) for w in widths)
+        outer = centre * (rho2 / rho1 if p.equal_mass else 1.0)
+        return int(round(centre + 2 * outer))
 
     def states(self):
         return SOD_TESTS[self.params.sodtest_num]

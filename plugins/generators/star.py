@@ -50,7 +50,7 @@ from pydantic import Field
 
 from flecsph.core.component import Generator, Params
 from flecsph.core.particles import Particles
-from flecsph.plugins.generators.lattice import number_density, smoothing_lengths, sphere
+from flecsph.plugins.generators.lattice import estimate_ball_count, number_density, smoothing_lengths, sphere
 
 __all__ = [
     "PolytropeStar",
@@ -193,6 +193,14 @@ def place_star(profile, n_particles: int = 15000, lattice_nx: int | None = None,
 
 class _StarGenerator(Generator):
     dimensions = (3,)
+    size_options = ("lattice_nx", "n_particles")
+
+    def estimate_particles(self, config) -> int:
+        """``n_particles``, or the ball of ``lattice_nx`` particles across (as :func:`place_star`)."""
+        p = self.params
+        if p.lattice_nx is None:
+            return p.n_particles
+        return estimate_ball_count(3, 1.0, 2.0 / p.lattice_nx, p.lattice_type)
 
     def profile(self, config):  # pragma: no cover - abstract
         raise NotImplementedError

@@ -115,7 +115,7 @@ def test_set_overrides_and_names_its_source(write):
         # out of bounds
         ("dimension = 1\neos.gamma = 0.5\n", r"run\.par:2: eos\.gamma = '0\.5': eos\.gamma: Input should be greater than 1"),
         ("dimension = 4\n", r"run\.par:1: dimension = '4': dimension: Input should be less than or equal to 3"),
-        ("dimension = 1\ntime.cfl_factor = -1\n", r"run\.par:2: .*time\.cfl_factor: Input should be greater than 0"),
+        ("dimension = 1\ntime.cfl_factor = -1\n", r"run\.par:2: .*time\.cfl_factor: Input should be greater than or equal to 0\.0001"),
         # duplicate key
         ("dimension = 1\neos.gamma = 1.4\neos.gamma = 1.5\n", r"run\.par:3: duplicate key 'eos\.gamma' \(first set at .*run\.par:2\)"),
         # a line without '='
@@ -141,7 +141,7 @@ def test_unreadable_files(tmp_path):
         load_config(tmp_path)
     binary = tmp_path / "binary.par"
     binary.write_bytes(b"\xff\xfe\x00garbage")
-    with pytest.raises(ConfigError, match=r"binary\.par: cannot read parameter file"):
+    with pytest.raises(ConfigError, match=r"binary\.par:1: not UTF-8 text: byte 0xff at column 1"):
         load_config(binary)
 
 
