@@ -104,3 +104,15 @@ class Specs:
 
         Called once when the registry is first built.
         """
+
+    @hookspec
+    def flecsph_register_formats(self, register):
+        """Register snapshot file formats (writers, and readers where they have one).
+
+        :param register: ``register(cls)`` with ``cls`` a subclass of
+            :class:`flecsph.plugins.formats.base.Format` (slot ``"format"``).
+        :return: ignored.
+
+        Called once when the registry is first built.  Formats are not selected
+        by a parameter-file key: ``flecsph export SNAPSHOT --to KIND`` names one.
+        """

@@ -12,6 +12,17 @@ kinds with the plugin and distribution that provide them.
   plugin is a bug and raises.
 - Building the registry imports plugin modules, which by contract import no
   numba code: ``flecsph list`` compiles nothing.
+
+Two kinds of slot
+-----------------
+:meth:`Registry.slots` are the slots a run configuration selects from
+(:data:`flecsph.core.component.SLOTS`: kernel, eos, ..., driver); the
+generated ``RunConfig`` has one key per slot.  :data:`OUTPUT_SLOTS` are slots
+whose kinds are *not* selected by a parameter-file key: ``format``, the
+writers (and readers) of snapshot files that ``flecsph export`` uses
+(:mod:`flecsph.plugins.formats`).  They register through the same hooks and
+entry points, and :meth:`Registry.all_slots` lists both, so ``flecsph list``
+can show them; adding one never adds a key to the run configuration.
 """
 
 from __future__ import annotations
@@ -28,7 +39,14 @@ from flecsph.core.component import SLOTS, Component
 from flecsph.core.errors import RegistryError, UnknownComponentError
 from flecsph.core.hooks import PROJECT, Specs
 
-__all__ = ["Entry", "Registry", "get_registry", "PluginWarning"]
+__all__ = ["Entry", "Registry", "get_registry", "PluginWarning", "OUTPUT_SLOTS", "ALL_SLOTS"]
+
+#: Slots outside the run configuration (no parameter-file key selects them),
+#: slot -> plural of the registration hook (``flecsph_register_formats``).
+OUTPUT_SLOTS: dict[str, str] = {"format": "formats"}
+
+#: Every slot: the run configuration's, then the output slots.
+ALL_SLOTS: dict[str, str] = {**SLOTS, **OUTPUT_SLOTS}
 
 BUILTIN_DISTRIBUTION = "flecsph"
 
@@ -64,7 +82,7 @@ class Registry:
     def __init__(self):
         self.pm = pluggy.PluginManager(PROJECT)
         self.pm.add_hookspecs(Specs)
-        self._entries: dict[str, dict[str, Entry]] = {slot: {} for slot in SLOTS}
+        self._entries: dict[str, dict[str, Entry]] = {slot: {} for slot in ALL_SLOTS}
         self._dists: dict[str, str] = {}
         self._builtin: set[str] = set()
 
@@ -97,7 +115,7 @@ class Registry:
         self._dists[name] = distribution
         if builtin:
             self._builtin.add(name)
-        for slot, plural in SLOTS.items():
+        for slot, plural in ALL_SLOTS.items():
             hook = getattr(self.pm.hook, f"flecsph_register_{plural}")
             for impl in hook.get_hookimpls():
                 if impl.plugin_name != name:
@@ -146,7 +164,24 @@ class Registry:
 
     # -- lookup ----------------------------------------------------------
     def slots(self) -> list[str]:
+        """The slots a run configuration selects from (one key each)."""
         return list(SLOTS)
+
+    def all_slots(self) -> list[str]:
+        """Every slot, the run configuration's and the output slots
+        (:data:`OUTPUT_SLOTS`), in the order ``flecsph list`` shows them."""
+        return list(ALL_SLOTS)
+
+    @staticmethod
+    def slot_named(name: str) -> str:
+        """The slot written as ``name`` or its plural (``formats`` -> ``format``)."""
+        for slot, plural in ALL_SLOTS.items():
+            if name in (slot, plural):
+                return slot
+        raise UnknownComponentError(
+            f"unknown slot {name!r}{suggest(name, list(ALL_SLOTS) + list(ALL_SLOTS.values()))}; "
+            f"slots: {', '.join(ALL_SLOTS)}"
+        )
 
     def kinds(self, slot: str) -> list[str]:
         self._check_slot(slot)
@@ -171,9 +206,9 @@ class Registry:
         return self.entry(slot, kind).cls
 
     def _check_slot(self, slot: str) -> None:
-        if slot not in SLOTS:
+        if slot not in ALL_SLOTS:
             raise UnknownComponentError(
-                f"unknown slot {slot!r}{suggest(slot, SLOTS)}; slots: {', '.join(SLOTS)}"
+                f"unknown slot {slot!r}{suggest(slot, ALL_SLOTS)}; slots: {', '.join(ALL_SLOTS)}"
             )
 
 
