@@ -950,13 +950,16 @@ def validate_entries(entries: list[ParamEntry], registry: Registry | None = None
                     if named in by_key:
                         key, entry = named, by_key[named]
                         break
+            msg = " ".join(msg.split("\n"))  # one problem, one line
             if err["type"] == "missing":
                 lines.append(f"missing key {key!r}: {msg.lower()}")
             elif entry is not None:
-                lines.append(f"{entry.describe()}: {key}: {msg}")
+                # a cross-key message that starts with the key needs it once only
+                named = msg.startswith(f"{key} ") or msg.startswith(f"{key}:")
+                lines.append(f"{entry.describe()}: {msg}" if named else f"{entry.describe()}: {key}: {msg}")
             else:
                 lines.append(f"{key or 'configuration'}: {msg}")
-        raise ConfigError("\n".join(lines)) from None
+        raise ConfigError("\n".join(dict.fromkeys(lines))) from None
 
 
 def load_config(path=None, overrides=(), text: str | None = None, registry: Registry | None = None):
@@ -969,7 +972,19 @@ def load_config(path=None, overrides=(), text: str | None = None, registry: Regi
         entries = []
     entries = translate_flecsph(entries)
     entries = merge(entries, translate_flecsph(parse_overrides(overrides)))
-    return validate_entries(entries, registry)
+    cfg = validate_entries(entries, registry)
+    if text is None and cfg.initial_data is not None:
+        # a user's file (not a stored configuration re-read elsewhere, which need
+        # not find its initial data): the file must exist, named with its line
+        entry = next((e for e in entries if e.key == "initial_data"), None)
+        where = f"{entry.where}: " if entry is not None else ""
+        try:
+            found = Path(cfg.initial_data).is_file()
+        except (OSError, ValueError):
+            found = False
+        if not found:
+            raise ConfigError(f"{where}initial_data = {cfg.initial_data}: no such file")
+    return cfg
 
 
 def _format(value) -> str:

@@ -57,6 +57,7 @@ from flecsph.plugins.generators.lattice import (
     adiabatic_index,
     smoothing_lengths,
     tile_box,
+    unit_cell,
     unit_counts,
 )
 
@@ -115,6 +116,15 @@ class SodTube(Generator):
         n1 = max(2, round(p.lattice_nx / 3))
         s1 = (p.box_length / 3) / n1
         widths = [p.box_width, p.box_height][: dim - 1]
+        if p.lattice_type != 0 and dim > 1:
+            # whole transverse periods of each region's isotropic lattice (as generate does)
+            cell = unit_cell(p.lattice_type, dim)
+            per_unit = len(cell.basis) / math.prod(cell.layers)
+            s2 = s1 * (rho1 / rho2) ** (1.0 / dim) if p.equal_mass else s1
+            c1 = (n1, *unit_counts([p.box_length / 3, *widths], s1, p.lattice_type, periodic=True)[1:])
+            c2 = (max(1, round((p.box_length / 3) / s2)),
+                  *unit_counts([p.box_length / 3, *widths], s2, p.lattice_type, periodic=True)[1:])
+            return int(round(per_unit * (math.prod(c1) + 2 * math.prod(c2))))
         centre = n1 * math.prod(max(1.0, w / s1) for w in widths)
         outer = centre * (rho2 / rho1 if p.equal_mass else 1.0)
         return int(round(centre + 2 * outer))

@@ -1,5 +1,7 @@
 """Parameter files: parsing, validation errors, overrides and the FleCSPH dialect."""
 
+import math
+import re
 import warnings
 
 import pytest
@@ -205,3 +207,217 @@ def test_a_flecsph_boolean_that_is_neither_yes_nor_no_is_an_error():
         load_config(text="thermokinetic_formulation = maybe\ndimension = 1\n")
     assert load_config(text="thermokinetic_formulation = no\ndimension = 1\n").formulation.kind == "standard"
     assert load_config(text="thermokinetic_formulation = yes\ndimension = 1\n").formulation.kind == "thermokinetic"
+
+
+# ---------------------------------------------------------------------------
+# issue 10: every value run uses is validated by check, one located line per problem
+
+SOD1 = "dimension = 1\ngenerator = sodtube\n"
+
+FINITE_KEYS = [
+    "sph.eta", "sph.smoothing_length", "time.initial_dt", "time.cfl_factor", "time.initial_time",
+    "time.final_time", "output.h5data_dt", "eos.gamma", "gravity.G", "gravity.theta",
+    "generator.box_length", "generator.box_width", "generator.box_height",
+    "viscosity.alpha", "viscosity.beta", "viscosity.epsilon",
+]
+
+
+@pytest.mark.parametrize("key", FINITE_KEYS)
+@pytest.mark.parametrize("value", ["inf", "-inf", "nan", "1e-320", "1e308", "4.9e-324", "1e400"])
+def test_no_float_option_takes_inf_nan_denormals_or_1e308(write, key, value):
+    path = write(SOD1 + f"{key} = {value}\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    msg = str(err.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{path}:3: {key} = {value!r}: {key}: "), msg
+
+
+@pytest.mark.parametrize("text, message", [
+    ("force = walls\nforce.walls.x_lo = nan\n", "force.walls.x_lo: Input should be a finite number"),
+    ("force = uniform_gravity\nforce.uniform_gravity.g = 1e300\n",
+     "force.uniform_gravity.g: 1e+300 is out of range: a number is 0 or between 1e-100 and 1e+100"),
+    ("kernel = sinc\nkernel.n = inf\n", "kernel.n: Input should be a finite number"),
+    ("eos = polytrope\neos.K = 1e-320\n", "eos.K: 1e-320 is out of range"),
+    ("eos.gamma = 11\n", "eos.gamma: Input should be less than or equal to 10"),
+    ("sph.eta = 0.01\n", "sph.eta: Input should be greater than or equal to 0.05"),
+    ("time.final_time = 1e31\n", "time.final_time: Input should be less than or equal to 1" + "0" * 30),
+    ("output.h5data_every = 99999999999999999999999\n",
+     "output.h5data_every: 99999999999999999999999 is out of range: an integer option is at most 2^63 - 1"),
+])
+def test_component_and_section_floats_are_finite_and_bounded(write, text, message):
+    path = write(SOD1 + text)
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert message in str(err.value) and f"{path}:" in str(err.value)
+
+
+@pytest.mark.parametrize("prefix, reason", [
+    (".", "names a folder, not a file name prefix"),
+    ("..", "names a folder, not a file name prefix"),
+    ("out/.", "names a folder, not a file name prefix"),
+    ("out/", "ends with '/'"),
+    ("/", "ends with '/'"),
+    (".hidden", "would write hidden files (.hidden.h5part)"),
+    ("a" * 5000, "output.prefix is 5000 bytes long; at most 1024"),
+    ("a" * 216, "a path component of 216 bytes; at most 215"),
+    ("d" * 256 + "/x", "a path component of 256 bytes; at most 255"),
+])
+def test_unsafe_output_prefixes_are_refused_with_their_line(write, prefix, reason):
+    path = write(SOD1 + f"output.prefix = {prefix}\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    msg = str(err.value)
+    assert msg.startswith(f"{path}:3: output.prefix = ") and reason in msg and "\n" not in msg, msg
+
+
+@pytest.mark.parametrize("value", ["x\x00y", "x\x01y", "x\x1b[2Jy", "x\u2028y", "x\x7fy"])
+def test_control_characters_in_values_are_refused_at_their_line(write, value):
+    path = write(SOD1 + f"output.prefix = {value}\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert str(err.value) == (f"{path}:3: output.prefix = {value!r}: the value holds the control "
+                              f"character {value[1]!r}")
+
+
+def test_safe_prefixes_and_new_keys_are_accepted_and_dumped(write):
+    cfg = load_config(write(SOD1 + "output.prefix = out/sod\noutput.checkpoint_dir = /tmp/ckpt/\n"
+                                   "input.allow_external = yes\n"))
+    assert cfg.output.prefix == "out/sod" and cfg.output.checkpoint_dir == "/tmp/ckpt/"
+    assert cfg.input.allow_external is True
+    text = dump_config(cfg)
+    assert "output.checkpoint_dir = /tmp/ckpt/\n" in text and "input.allow_external = yes\n" in text
+    again = load_config(text=text)
+    assert again == cfg
+    default = load_config(text=SOD1)
+    assert default.output.checkpoint_dir is None and default.input.allow_external is False
+    assert "input.allow_external = no\n" in dump_config(default)
+    schema = run_config_model().model_json_schema()
+    props = {name: model["properties"] for name, model in schema["$defs"].items()}
+    assert "checkpoint_dir" in props["OutputOptions"] and "allow_external" in props["InputOptions"]
+
+
+def test_cli_describes_and_schemas_the_new_keys(capsys):
+    from flecsph.drivers.cli import main
+
+    assert main(["schema"]) == 0
+    out = capsys.readouterr().out
+    assert '"checkpoint_dir"' in out and '"allow_external"' in out
+
+
+def test_particle_count_beyond_the_machine_is_refused_with_the_figure(write):
+    from flecsph.core.particles import machine_memory
+
+    path = write("dimension = 2\ngenerator = sodtube\ngenerator.lattice_nx = 3000\n"
+                 "generator.box_width = 1e4\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    msg = str(err.value)
+    # 1000 rows of 3e6 particles in 2D: ~3e9 particles > 2^31
+    # 10^7 rows of 1000 centre particles and 2 x 125 outside, in 2D
+    assert msg == (f"{path}:4: generator.box_width = '1e4': generator.box_width = 10000.0, "
+                   "generator.lattice_nx = 3000: about 1.2e+10 particles, more than the 2.15e+09 "
+                   "(2^31) a run can hold")
+    # below 2^31 but beyond this machine's memory (x 1300 B per particle in 2D)
+    have = machine_memory()
+    n = int(1.5 * have / 1300)
+    side = int(math.sqrt(n))
+    path = write(f"dimension = 2\ngenerator = sedov\ngenerator.lattice_nx = {min(side, 100_000)}\n"
+                 f"generator.box_width = {max(1.0, n / min(side, 100_000)**2):.6g}\n", name="big.par")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    msg = str(err.value)
+    assert re.search(r"big\.par:[34]: .*: about [0-9.e+]+ particles, ~[0-9.]+ GiB, more than this "
+                     r"machine's [0-9.]+ GiB$", msg), msg
+    assert f"{have / 2**30:.3g} GiB" in msg
+
+
+def test_particle_count_within_bounds_is_accepted(write):
+    cfg = load_config(write("dimension = 1\ngenerator = sodtube\ngenerator.lattice_nx = 100000\n"))
+    assert cfg.generator.lattice_nx == 100000
+
+
+def test_missing_initial_data_is_located(write):
+    path = write("dimension = 1\n\ninitial_data = nowhere.h5part\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert str(err.value) == f"{path}:3: initial_data = nowhere.h5part: no such file"
+
+
+def test_several_problems_give_one_located_line_each(write):
+    path = write("dimension = 1\ngenerator = sodtube\nsph.eta = nan\ntime.initial_dt = inf\n"
+                 "output.prefix = out/\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    lines = sorted(str(err.value).split("\n"))
+    assert [ln.split(": ", 1)[0] for ln in lines] == [f"{path}:3", f"{path}:4", f"{path}:5"]
+    assert "sph.eta: Input should be a finite number" in lines[0]
+    assert "time.initial_dt: Input should be a finite number" in lines[1]
+    assert "ends with '/'" in lines[2]
+
+
+# ---------------------------------------------------------------------------
+# the parser: '\n' ends a line, nothing else
+
+
+@pytest.mark.parametrize("odd", ["\f", "\v", "\u2028", "\u2029", "\x85", "\x1c", "\x1d", "\x1e", "\r"])
+def test_unicode_line_breaks_in_comments_are_no_line_breaks(write, odd):
+    cfg = load_config(write(f"dimension = 1  # one{odd}sph.eta = nan{odd}\n# x{odd}key = 1\n"
+                            f"generator = sodtube\n"))
+    assert cfg.sph.eta == 1.5 and cfg.generator.kind == "sodtube"
+
+
+def test_bom_and_crlf_are_accepted(tmp_path):
+    path = tmp_path / "bom.par"
+    path.write_bytes(b"\xef\xbb\xbf# comment\r\ndimension = 2\r\ngenerator = sodtube\r\n")
+    cfg = load_config(path)
+    assert cfg.dimension == 2 and cfg.generator.kind == "sodtube"
+    assert load_config(text="\ufeffdimension = 3\n").dimension == 3
+
+
+def test_non_utf8_bytes_name_their_line_and_column(tmp_path):
+    path = tmp_path / "latin1.par"
+    path.write_bytes(b"dimension = 1\n# caf\xe9\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    assert str(err.value) == (f"{path}:2: not UTF-8 text: byte 0xe9 at column 6 "
+                              "(invalid continuation byte)")
+
+
+def test_fifo_device_directory_and_huge_files_are_refused_at_once(tmp_path):
+    import os
+    import time
+
+    fifo = tmp_path / "fifo.par"
+    os.mkfifo(fifo)
+    start = time.monotonic()
+    with pytest.raises(ConfigError) as err:
+        load_config(fifo)
+    assert str(err.value) == f"{fifo}: is a FIFO, not a regular file: a parameter file must be a regular file"
+    with pytest.raises(ConfigError) as err:
+        load_config("/dev/zero")
+    assert str(err.value) == ("/dev/zero: is a character device, not a regular file: a parameter file "
+                              "must be a regular file")
+    with pytest.raises(ConfigError, match="is a directory, not a parameter file"):
+        load_config(tmp_path)
+    huge = tmp_path / "huge.par"
+    with open(huge, "wb") as fh:
+        fh.truncate(16 * 2**20 + 1)  # sparse: nothing is written
+    with pytest.raises(ConfigError) as err:
+        load_config(huge)
+    assert str(err.value) == f"{huge}: 16777217 bytes; a parameter file has at most 16 MiB"
+    assert time.monotonic() - start < 5
+
+
+def test_check_refuses_what_the_validation_refuses(write, capsys):
+    """check and run share load_config: every rule above is in validation, not only in run."""
+    from flecsph.drivers.cli import main
+
+    path = write(SOD1 + "time.initial_time = 1e-320\n")
+    assert main(["check", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"flecsph: error: {path}:3: time.initial_time = '1e-320': time.initial_time: "
+                   "1e-320 is out of range: "
+                   "a number is 0 or between 1e-100 and 1e+100 in magnitude\n")
+    assert main(["run", str(path)]) == 2
+    assert capsys.readouterr().err == err

@@ -567,3 +567,60 @@ def test_sodtube_too_narrow_for_its_periodic_width_says_how_to_fix_it():
                  "generator.box_width = 0.1\nboundary.periodic_x = yes\nboundary.periodic_y = yes\n")
     # walls instead of periodic images: no constraint
     generate("dimension = 2\ngenerator = sodtube\ngenerator.lattice_nx = 300\ngenerator.box_width = 0.1\n")
+
+
+# ---------------------------------------------------------------------------
+# issue 10: a generator says how many particles it will make before making them
+
+ESTIMATE_CASES = [
+    (name, dim, lattice_type, SETUPS[name]) for name in sorted(SETUPS) for dim in (1, 2, 3)
+    for lattice_type in (0, 1, 2)
+] + [
+    ("sedov", 2, 0, "generator = sedov\ngenerator.lattice_nx = 20\ngenerator.domain_type = 1\n"),
+    ("noh", 3, 2, "generator = noh\ngenerator.lattice_nx = 12\ngenerator.domain_type = 1\n"),
+    ("sodtube", 2, 0, "generator = sodtube\ngenerator.lattice_nx = 60\ngenerator.box_width = 0.3\n"),
+    ("sodtube", 3, 1, "generator = sodtube\ngenerator.lattice_nx = 30\ngenerator.equal_mass = no\n"),
+    ("polytrope_star", 3, 2, "generator = polytrope_star\ngenerator.n_particles = 3000\n"
+                             "eos = polytrope\ngravity.G = 6.674e-8\neos.K = 1e12\n"),
+    ("polytrope_star", 3, 0, "generator = polytrope_star\ngenerator.lattice_nx = 16\n"
+                             "eos = polytrope\ngravity.G = 6.674e-8\neos.K = 1e12\n"),
+]
+
+
+@pytest.mark.parametrize("name, dim, lattice_type, text", ESTIMATE_CASES)
+def test_estimated_particle_count_is_within_a_factor_1_5(name, dim, lattice_type, text):
+    from flecsph.core.registry import get_registry
+
+    if dim not in get_registry().get("generator", name).dimensions:
+        pytest.skip(f"{name} is not {dim}D")
+    cfg = config(f"dimension = {dim}\n" + text + f"generator.lattice_type = {lattice_type}\n")
+    gen = cfg.component("generator")
+    estimate = gen.estimate_particles(cfg)
+    n = gen.generate(cfg).n
+    assert isinstance(estimate, int) and n / 1.5 <= estimate <= 1.5 * n, (estimate, n)
+
+
+def test_every_builtin_generator_estimates_or_says_unknown():
+    from flecsph.core.component import Generator
+
+    for cls in BUILTIN_GENERATORS:
+        assert cls.estimate_particles is not Generator.estimate_particles, cls.name
+        assert cls.size_options and all(o in cls.Params.model_fields for o in cls.size_options), cls.name
+    binary = config("dimension = 3\ndriver = hydro_gravity\ngenerator = wd_binary\neos = white_dwarf\n"
+                    "generator.n_particles1 = 500\ngenerator.n_particles2 = 700\n")
+    assert binary.component("generator").estimate_particles(binary) == 1200
+    assert MySetup().estimate_particles(config("dimension = 3\n")) == 32**3
+
+
+def test_the_estimate_is_refused_before_anything_is_allocated():
+    """The 3D Sedov box of 10^5 particles a side (10^15 particles) is refused by
+    validation in well under a second: nothing is allocated."""
+    import time
+
+    from flecsph.core.errors import ConfigError
+
+    start = time.monotonic()
+    with pytest.raises(ConfigError, match=r"generator\.lattice_nx = 100000: about 1e\+15 particles, "
+                                          r"more than the 2\.15e\+09 \(2\^31\) a run can hold"):
+        config("dimension = 3\ngenerator = sedov\ngenerator.lattice_nx = 100000\n")
+    assert time.monotonic() - start < 1.0
