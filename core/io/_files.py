@@ -1,6 +1,8 @@
 """Helpers shared by the snapshot and checkpoint writers: atomic replacement of
-a file, the error a user sees for a bad data file, attribute conversion, and
-placing arrays read from disk into a :class:`~flecsph.core.particles.Particles`.
+a file, the errors a user sees for a bad data file (:class:`DataFileError`)
+and for a failed write (:class:`OutputError`), attribute conversion, escaping
+of names read from files, and placing arrays read from disk into a
+:class:`~flecsph.core.particles.Particles`.
 
 Atomic replacement: the file is written under a temporary name in the same
 directory (so the rename never crosses a file system), closed, ``fsync``-ed,
@@ -10,28 +12,119 @@ reader (or a crash) sees either the old file or the complete new one, never a
 mixture.  A process killed before the rename leaves only a hidden
 ``.<name>.tmp-<pid>-<random>`` file behind, which no reader opens and the next
 writer of the same output removes.
+
+Disk full, read-only or forbidden (ENOSPC, EROFS, EACCES, EDQUOT, ...)
+-----------------------------------------------------------------------
+HDF5 does not survive a failed write: after ENOSPC, h5py's ``File.close()``
+segfaults (reproduced with h5py 3.16 / HDF5 2.0 on a 2 MB tmpfs, 4 of 4 runs:
+HDF5's sieve buffer holds the small datasets' raw data and flushes it when a
+dataset is closed; that write fails, ``H5Idec_ref`` fails and leaves the
+dataset's id half closed -- "Can't decrement id ref count" in
+``ObjectID.__dealloc__`` -- and ``File.close()``, which closes every id still
+open in the file, then dereferences it).  So HDF5 never writes to disk here:
+:func:`write_hdf5_atomic` builds the file in memory (HDF5's ``core`` driver
+without backing store, where no write can fail for lack of space), takes its
+image and writes the bytes with ``os.write`` to the temporary file.  Any
+``OSError`` of that write, of the ``fsync`` or of the rename is an ordinary
+Python exception: the temporary file is removed, the final file (and every
+earlier snapshot) is untouched, and the caller gets :class:`OutputError`
+naming the file and the errno.  Files larger than :data:`IMAGE_MAX_BYTES`
+(where a second copy in memory costs too much) are written by HDF5 directly,
+after checking with ``os.statvfs`` that the disk has room for them.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno as errno_codes
 import os
 import secrets
+import stat
 from pathlib import Path
 
 import numpy as np
 
 from flecsph.core.errors import FlecsphError
 
-__all__ = ["DataFileError", "atomic_path", "temp_name_pattern"]
+__all__ = ["DataFileError", "OutputError", "atomic_path", "temp_name_pattern", "escape",
+           "write_hdf5_atomic", "output_errors"]
 
 TMP_MARK = ".tmp-"
+
+#: files up to this size are built in memory and written with ``os.write`` (crash-free
+#: on ENOSPC); larger ones are written by HDF5 after a free-space check
+IMAGE_MAX_BYTES = 1 << 30
+
+
+def escape(text) -> str:
+    """``text`` with every non-printable character escaped as Python's ``repr`` does
+    (``\\x1b``, ``\\n``, ``\\u202e``): names and strings read from a file go
+    through this before they reach a message, so no terminal escape sequence,
+    line break or bidi override reaches the terminal."""
+    text = str(text)
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in text)
+
+
+def quoted(name) -> str:
+    """``'name'`` escaped, for a dataset, attribute or field name read from a file."""
+    return "'" + escape(name).replace("'", "\\'") + "'"
 
 
 class DataFileError(FlecsphError, ValueError):
     """A snapshot, checkpoint or log file that cannot be read as what it claims
     to be (missing, not HDF5, no such step, damaged values).  The message names
-    the file and the problem."""
+    the file and the problem; it is one line (line breaks and control
+    characters are escaped)."""
+
+    def __init__(self, message=""):
+        super().__init__(escape(message))
+
+
+class OutputError(FlecsphError, OSError):
+    """A snapshot, index, checkpoint or scalar-log file that could not be written.
+
+    The message is one line naming the file and the errno, e.g.
+    ``cannot write out/sod_00012.h5part: [Errno 28] No space left on device``;
+    :attr:`errno` is the errno (``errno.ENOSPC``, ``EROFS``, ``EACCES``, ...)
+    and :attr:`filename` the file.  When it is raised the partial temporary
+    file has been removed and every earlier output file is untouched.
+    """
+
+    def __init__(self, filename, errno: int | None, detail: str | None = None, action: str = "write"):
+        self.filename = str(filename)
+        if detail is None:
+            detail = os.strerror(errno) if errno else "unknown error"
+        code = f"[Errno {errno}] " if errno else ""
+        message = escape(f"cannot {action} {self.filename}: {code}{detail}")
+        FlecsphError.__init__(self, message)
+        self.errno = errno
+        self.strerror = detail
+        self.args = (message,)
+
+    def __str__(self):
+        return self.args[0]
+
+    @classmethod
+    def from_os(cls, filename, exc: OSError, action: str = "write"):
+        """The :class:`OutputError` for an ``OSError`` raised while writing ``filename``."""
+        if isinstance(exc, OutputError):
+            return exc
+        code = exc.errno
+        detail = os.strerror(code) if code else (exc.strerror or str(exc))
+        return cls(filename, code, detail, action)
+
+
+@contextlib.contextmanager
+def output_errors(filename, action: str = "write"):
+    """Turn an ``OSError`` raised inside the block into :class:`OutputError` naming ``filename``."""
+    try:
+        yield
+    except OutputError:
+        raise
+    except OSError as exc:
+        raise OutputError.from_os(filename, exc, action) from exc
 
 
 def temp_name_pattern(final_name: str) -> str:
@@ -86,6 +179,71 @@ def remove_stale_temps(directory: Path, final_name_glob: str) -> list[Path]:
             tmp.unlink()
             removed.append(tmp)
     return removed
+
+
+def _write_all(fd: int, data) -> None:
+    view = memoryview(data)
+    while view:
+        written = os.write(fd, view[: 1 << 24])
+        view = view[written:]
+
+
+def check_free_space(directory: Path, needed: int, final: Path) -> None:
+    """Raise :class:`OutputError` (ENOSPC) if ``directory``'s file system has less
+    than ``needed`` bytes free for an unprivileged writer."""
+    try:
+        st = os.statvfs(directory)
+    except OSError:
+        return  # no statvfs here: the write itself will tell
+    free = st.f_bavail * st.f_frsize
+    if st.f_blocks and free < needed:
+        raise OutputError(final, errno_codes.ENOSPC,
+                          f"{os.strerror(errno_codes.ENOSPC)} (needs about {needed} bytes, "
+                          f"{free} free on {directory})")
+
+
+def write_hdf5_atomic(final, build, *, fsync: bool = True, estimate: int = 0) -> Path:
+    """Write the HDF5 file ``final`` atomically; ``build(f)`` fills the open ``h5py.File``.
+
+    ``estimate`` is the expected size in bytes (the data's ``nbytes``; metadata
+    is added).  Files up to :data:`IMAGE_MAX_BYTES` are built in memory and
+    written with ``os.write`` so that a full disk, a read-only file system or a
+    missing permission is a clean :class:`OutputError` (see the module
+    docstring for why HDF5 must not meet the write error itself).  The
+    temporary file is removed on any failure and ``final`` is untouched.
+    """
+    import h5py
+
+    final = Path(final)
+    needed = int(estimate * 1.02) + 65536
+    directory = final.parent
+    with output_errors(final):
+        check_free_space(directory, needed, final)
+        if needed > IMAGE_MAX_BYTES:
+            with atomic_path(final, fsync=fsync) as tmp:
+                with h5py.File(tmp, "w") as f:
+                    build(f)
+            return final
+        # the whole file in memory: HDF5 writes nothing to disk
+        f = h5py.File(f"{final.name}-{secrets.token_hex(4)}", "w", driver="core", backing_store=False)
+        try:
+            build(f)
+            f.flush()
+            image = f.id.get_file_image()
+        finally:
+            f.close()
+        with atomic_path(final, fsync=False) as tmp:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0), 0o644)
+            try:
+                _write_all(fd, image)
+                if fsync:
+                    os.fsync(fd)
+            finally:
+                os.close(fd)
+            del image
+        if fsync:
+            _fsync_path(directory, directory=True)
+    return final
 
 
 # ----------------------------------------------------------------------------

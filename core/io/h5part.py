@@ -86,6 +86,7 @@ zeros and reported in ``info.missing``, other 1-D datasets (``temp``,
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
 from dataclasses import dataclass, field
@@ -94,14 +95,18 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from flecsph.core.io import _validate as v
 from flecsph.core.io._files import (
     DataFileError,
-    atomic_path,
+    OutputError,
     check_attr_value,
-    check_finite_positions,
+    escape,
+    output_errors,
     plain_attr,
     put_field,
+    quoted,
     remove_stale_temps,
+    write_hdf5_atomic,
 )
 from flecsph.core.particles import Particles
 
@@ -112,6 +117,7 @@ __all__ = [
     "list_steps",
     "H_CONVENTION",
     "DataFileError",
+    "OutputError",
 ]
 
 H_CONVENTION = "support radius: W(r,h)=0 for r>=h; h = eta * width * (m/rho)^(1/D)"
@@ -193,10 +199,10 @@ def _step_files(prefix: Path) -> dict[int, tuple[Path, str]]:
         if m is None:
             continue
         try:
-            with h5py.File(p, "r") as f:
+            with v.open_hdf5(p, "step file") as f, v.guard(escape(p)):
                 groups = [k for k in f if _STEP_RE.match(k)]
-        except OSError as exc:
-            raise DataFileError(f"{p}: existing step file cannot be read ({exc})") from exc
+        except DataFileError as exc:
+            raise DataFileError(f"existing step file {exc}") from None
         if len(groups) != 1:
             raise DataFileError(f"{p}: existing step file holds {len(groups)} Step# groups, expected 1")
         found[int(m.group(1))] = (p, groups[0])
@@ -233,6 +239,15 @@ class SnapshotWriter:
     fsync:
         ``fsync`` each file before its rename (durability on power loss; a
         killed process does not need it).
+
+    Errors: an ``OSError`` while writing a step file or the index (disk full,
+    read-only file system, no permission), also while clearing old output
+    here, is an :class:`~flecsph.core.io._files.OutputError` naming the file
+    and the errno; the step's temporary file is then removed and every
+    earlier snapshot and the index are untouched (the writer can go on: the
+    failed snapshot's number is used by the next :meth:`write`).  HDF5 never
+    meets the write error (see :mod:`flecsph.core.io._files`), so a full
+    disk cannot crash the process.
     """
 
     def __init__(
@@ -263,10 +278,12 @@ class SnapshotWriter:
         self._file_attrs = _check_attrs(f"snapshot file attributes ({self.index_path})", file_attrs)
         self._padding = tuple(AXES[dim:]) if paraview_compat else ()
 
-        self.prefix.parent.mkdir(parents=True, exist_ok=True)
+        with output_errors(self.prefix.parent, "create"):
+            self.prefix.parent.mkdir(parents=True, exist_ok=True)
         base = self.prefix.name
-        remove_stale_temps(self.prefix.parent, f"{base}_*.h5part")
-        remove_stale_temps(self.prefix.parent, f"{base}.h5part")
+        with output_errors(self.prefix.parent, "clear temporary files in"):
+            remove_stale_temps(self.prefix.parent, f"{base}_*.h5part")
+            remove_stale_temps(self.prefix.parent, f"{base}.h5part")
 
         existing = _step_files(self.prefix)
         if start_step is None:
@@ -276,7 +293,8 @@ class SnapshotWriter:
         self.removed_files: list[Path] = []
         for n in sorted(existing):
             if n >= start_step:
-                existing[n][0].unlink()
+                with output_errors(existing[n][0], "remove"):
+                    existing[n][0].unlink()
                 self.removed_files.append(existing[n][0])
         self._steps = {n: existing[n] for n in existing if n < start_step}
         gaps = sorted(set(range(start_step)) - set(self._steps))
@@ -291,7 +309,8 @@ class SnapshotWriter:
             if self._steps:
                 self._write_index()
             elif self.index_path.exists():
-                self.index_path.unlink()
+                with output_errors(self.index_path, "remove"):
+                    self.index_path.unlink()
                 self.removed_files.append(self.index_path)
 
     # -- paths --------------------------------------------------------------
@@ -326,9 +345,10 @@ class SnapshotWriter:
         keep = 0
         while keep in existing:  # contiguous from 0
             p, group = existing[keep]
-            with h5py.File(p, "r") as fh:
+            with v.open_hdf5(p, "step file") as fh, v.guard(f"existing step file {escape(p)}"):
                 it = fh[group].attrs.get("iteration")
-            if it is None or int(it) > iteration:
+                it = None if it is None else int(plain_attr(it))
+            if it is None or it > iteration:
                 break
             keep += 1
         return keep
@@ -361,20 +381,24 @@ class SnapshotWriter:
         }
         step_attrs.update(_check_attrs(f"snapshot {n} step attributes", extra_attrs, reserved=STEP_ATTRS))
         final = self._step_file(n)
-        with atomic_path(final, fsync=self.fsync) as tmp:
-            with h5py.File(tmp, "w") as f:
-                _write_attrs(f.attrs, self._file_attrs)
-                g = f.create_group(group)
-                _write_attrs(g.attrs, step_attrs)
-                for name, entry in layout.items():
-                    arr = particles.fields[name]
-                    if isinstance(entry, str):
-                        g.create_dataset(entry, data=arr)
-                    else:
-                        for k, ds in enumerate(entry):
-                            g.create_dataset(ds, data=np.ascontiguousarray(arr[:, k]))
-                for ds in self._padding:
-                    g.create_dataset(ds, data=np.zeros(particles.n))
+        padding = self._padding
+
+        def build(f):
+            _write_attrs(f.attrs, self._file_attrs)
+            g = f.create_group(group)
+            _write_attrs(g.attrs, step_attrs)
+            for name, entry in layout.items():
+                arr = particles.fields[name]
+                if isinstance(entry, str):
+                    g.create_dataset(entry, data=arr)
+                else:
+                    for k, ds in enumerate(entry):
+                        g.create_dataset(ds, data=np.ascontiguousarray(arr[:, k]))
+            for ds in padding:
+                g.create_dataset(ds, data=np.zeros(particles.n))
+
+        estimate = sum(a.nbytes for a in particles.fields.values()) + 8 * particles.n * len(padding)
+        write_hdf5_atomic(final, build, fsync=self.fsync, estimate=estimate)
         self._steps[n] = (final, group)
         self._next = n + 1
         if not self.separate_iterations:
@@ -382,12 +406,13 @@ class SnapshotWriter:
         return final
 
     def _write_index(self) -> None:
-        with atomic_path(self.index_path, fsync=self.fsync) as tmp:
-            with h5py.File(tmp, "w") as f:
-                _write_attrs(f.attrs, self._file_attrs)
-                for n in sorted(self._steps):
-                    path, group = self._steps[n]
-                    f[_step_name(n)] = h5py.ExternalLink(path.name, "/" + group)
+        def build(f):
+            _write_attrs(f.attrs, self._file_attrs)
+            for n in sorted(self._steps):
+                path, group = self._steps[n]
+                f[_step_name(n)] = h5py.ExternalLink(path.name, "/" + group)
+
+        write_hdf5_atomic(self.index_path, build, fsync=self.fsync, estimate=100 * len(self._steps))
 
 
 # ----------------------------------------------------------------------------
@@ -417,21 +442,13 @@ class SnapshotInfo:
 
 
 def _open(path) -> h5py.File:
-    path = Path(path)
-    if not path.exists():
-        raise DataFileError(f"{path}: no such file")
-    if path.is_dir():
-        raise DataFileError(f"{path}: is a directory, not a snapshot file")
-    if not h5py.is_hdf5(path):
-        raise DataFileError(f"{path}: not an HDF5 file")
-    try:
-        return h5py.File(path, "r")
-    except OSError as exc:
-        raise DataFileError(f"{path}: cannot be opened as HDF5 ({exc})") from exc
+    return v.open_hdf5(path, "snapshot file")
 
 
 def _step_numbers(f: h5py.File) -> list[int]:
-    return sorted(int(m.group(1)) for m in map(_STEP_RE.match, f.keys()) if m)
+    with v.guard(escape(f.filename)):
+        names = list(f.keys())
+    return sorted(int(m.group(1)) for m in map(_STEP_RE.match, names) if m)
 
 
 def list_steps(path) -> list[int]:
@@ -441,6 +458,7 @@ def list_steps(path) -> list[int]:
 
 
 def _choose_step(path, steps: list[int], step: int) -> int:
+    path = escape(path)
     if not steps:
         raise DataFileError(f"{path}: no Step#n groups (not an H5part snapshot file)")
     have = f"the file has {len(steps)} step(s), Step#{steps[0]}..Step#{steps[-1]}"
@@ -453,26 +471,43 @@ def _choose_step(path, steps: list[int], step: int) -> int:
     return step
 
 
-def _open_group(f: h5py.File, path, n: int) -> h5py.Group:
+def _open_group(f: h5py.File, path: Path, n: int, allow_external: bool, stack: list):
+    """The group ``Step#n``: a hard group of ``f``, or -- in an index -- the group of
+    the step file its external link names (opened here, checked like any file;
+    appended to ``stack`` for closing).  Other external links only if allowed."""
     name = _step_name(n)
-    try:
-        g = f[name]
-    except (KeyError, OSError) as exc:
-        link = f.get(name, getlink=True)
-        if isinstance(link, h5py.ExternalLink):
-            raise DataFileError(
-                f"{path}: {name} links to {link.filename}:{link.path}, which cannot be opened "
-                "(step file missing or moved apart from the index?)"
-            ) from exc
-        raise DataFileError(f"{path}: {name} cannot be opened ({exc})") from exc
-    if not isinstance(g, h5py.Group):
-        raise DataFileError(f"{path}: {name} is not a group")
-    return g
+    where = f"{escape(path)} {name}"
+    with v.guard(where):
+        link = v.link_of(f, name)
+    if isinstance(link, h5py.ExternalLink) and v.is_own_step_link(path, link):
+        target = path.parent / link.filename
+        shown = f"{escape(link.filename)}:{escape(link.path)}"
+        if not target.exists():
+            raise DataFileError(f"{where} links to {shown}, which cannot be opened "
+                                "(step file missing or moved apart from the index?)")
+        try:
+            tf = v.open_hdf5(target, "step file")
+        except DataFileError as exc:
+            raise DataFileError(f"{where} links to {shown}, which cannot be read: {exc}") from None
+        stack.append(tf)
+        g = v.get_member(tf, link.path.lstrip("/"), f"{where} ({escape(link.filename)})",
+                         allow_external=allow_external, kind=h5py.Group)
+        if g is None:
+            raise DataFileError(f"{where} links to {shown}, which has no group {quoted(link.path)}")
+        return g, f"{where} ({escape(link.filename)})"
+    if isinstance(link, h5py.ExternalLink) and not allow_external:
+        raise DataFileError(
+            f"{where} is an external link to {quoted(link.filename)}:{quoted(link.path)}, not to a step "
+            "file of this prefix beside the index; refused (set input.allow_external = yes to follow it)")
+    g = v.get_member(f, name, escape(path), allow_external=allow_external, kind=h5py.Group)
+    if g is None:
+        raise DataFileError(f"{where}: no such group")
+    return g, where
 
 
-def _flecsph_layout(g: h5py.Group, dim: int) -> dict[str, str | list[str]]:
+def _flecsph_layout(g: h5py.Group, dim: int, where: str) -> dict[str, str | list[str]]:
     """Layout of a file without ``flecsph_layout``: FleCSPH's names, then every
-    other 1-D dataset as a scalar field of its own name."""
+    other dataset whose name can be a field as a scalar field of its own name."""
     layout: dict[str, str | list[str]] = {}
     for name, prefix in VECTOR_DATASETS.items():
         layout[name] = [prefix + ax for ax in AXES[:dim]]
@@ -480,19 +515,45 @@ def _flecsph_layout(g: h5py.Group, dim: int) -> dict[str, str | list[str]]:
     # FleCSPH pads vectors to 3 components: the padding is not a field
     known = {prefix + ax for prefix in VECTOR_DATASETS.values() for ax in AXES}
     known.update(SCALAR_DATASETS.values())
-    for name in g:
-        if name not in known and isinstance(g[name], h5py.Dataset) and g[name].ndim == 1:
+    with v.guard(where):
+        names = list(g.keys())
+    for name in names:
+        if name not in known:
+            if not v.valid_field_name(name):
+                raise DataFileError(f"{where}: dataset {quoted(name)}: not a valid field name")
             layout[name] = name
     return layout
 
 
+def _check_layout(layout, where: str, dim: int) -> dict:
+    """The ``flecsph_layout`` attribute: field -> dataset name, or list of dim names for vectors."""
+    if not isinstance(layout, dict) or not layout:
+        raise DataFileError(f"{where}: attribute {LAYOUT_ATTR} is not a mapping of fields to datasets")
+    for name, entry in layout.items():
+        if not v.valid_field_name(name):
+            raise DataFileError(f"{where}: attribute {LAYOUT_ATTR}: {quoted(name)} is not a valid field name")
+        vector = name in VECTOR_DATASETS or isinstance(entry, list)
+        if name in SCALAR_DATASETS and not isinstance(entry, str):
+            raise DataFileError(f"{where}: attribute {LAYOUT_ATTR}: field {quoted(name)} must name one dataset")
+        if vector:
+            if not (isinstance(entry, list) and len(entry) == dim and all(isinstance(e, str) and e for e in entry)):
+                raise DataFileError(f"{where}: attribute {LAYOUT_ATTR}: field {quoted(name)} must name "
+                                    f"{dim} datasets, one per axis")
+        elif not (isinstance(entry, str) and entry):
+            raise DataFileError(f"{where}: attribute {LAYOUT_ATTR}: field {quoted(name)} must name a dataset")
+    if "x" not in layout:
+        raise DataFileError(f"{where}: attribute {LAYOUT_ATTR} has no positions 'x'")
+    return layout
+
+
 def _dimension(path, file_attrs: dict, g: h5py.Group, dim: int | None) -> int:
+    path = escape(path)
     found = file_attrs.get("dimension")
     if found is not None:
-        try:
+        if isinstance(found, float) and found == int(found):
             found = int(found)
-        except (TypeError, ValueError):
-            raise DataFileError(f"{path}: file attribute 'dimension' = {found!r} is not an integer") from None
+        if isinstance(found, bool) or not isinstance(found, int):
+            raise DataFileError(f"{path}: file attribute 'dimension' = {escape(repr(found))[:80]} is not an integer")
         if found not in (1, 2, 3):
             raise DataFileError(f"{path}: file attribute 'dimension' = {found}, expected 1, 2 or 3")
         if dim is not None and dim != found:
@@ -501,79 +562,152 @@ def _dimension(path, file_attrs: dict, g: h5py.Group, dim: int | None) -> int:
     if dim is not None:
         return dim
     # no attribute: as many dimensions as coordinate datasets (FleCSPH pads to 3)
-    return max(1, sum(ax in g for ax in AXES))
+    with v.guard(path):
+        return max(1, sum(v.link_of(g, ax) is not None for ax in AXES))
 
 
-def read_snapshot(path, step: int = -1, *, dim: int | None = None, check_finite: bool = True):
+_FLOAT_FIELDS = set(VECTOR_DATASETS) | (set(SCALAR_DATASETS) - {"id"})
+
+
+def read_snapshot(path, step: int = -1, *, dim: int | None = None, check_finite: bool = True,
+                  allow_external: bool = False):
     """Read one snapshot: ``(Particles, SnapshotInfo)``.
+
+    ``read_snapshot(path, step=-1, *, dim=None, check_finite=True, allow_external=False)``
 
     ``step`` is the n of ``Step#n``; negative values count from the last
     step (``-1``, the default, is the last).  ``dim`` is needed only for a
     file without the ``dimension`` attribute (otherwise it is inferred from
-    the coordinate datasets present).  Raises :class:`DataFileError` (a
-    ``ValueError``) naming the file and the problem: missing file, not HDF5,
-    no such step, a dataset of the wrong length, NaN/inf positions (with the
-    particle ids; ``check_finite=False`` reads them anyway).
+    the coordinate datasets present).
+
+    Everything is checked before use, and every problem raises
+    :class:`DataFileError` (a ``ValueError``) with a one-line message naming
+    the file, the step, the dataset and, for bad values, the particle ids
+    (names from the file escaped): a missing or irregular file (FIFO,
+    directory, empty), not HDF5, damaged HDF5, no such step; the header
+    (``dimension`` 1-3, ``flecsph_layout``, ``time``/``timestep`` finite
+    numbers, ``iteration`` an integer, ``box_lo``/``box_hi``); every dataset's
+    link (soft links must resolve inside the file), storage, dtype (numbers;
+    ids integers) and shape ``(N,)``, before it is read; 0 < N < 2^31 and the
+    memory the read needs; ``nparticles``, if the step declares it, equal to
+    N; ids unique and non-negative; with ``check_finite`` (the default)
+    every float field finite (``check_finite=False`` reads the snapshot of a
+    failed run as it is).
+
+    ``allow_external`` (``input.allow_external``): HDF5 external links,
+    external raw storage and virtual datasets are refused unless it is true,
+    except the index's own links to the step files of its prefix in its
+    folder.
+
+    Fields absent from the file keep the default of :class:`Particles`
+    (zeros; ids 0..N-1) and their dataset names are listed in
+    ``info.missing`` (``"u"`` if there is no internal energy: the reader does
+    not invent one; the driver decides), as are absent step attributes
+    (``"attribute time"``, ...).  Positions are required.
     """
     path = Path(path)
-    with _open(path) as f:
-        n = _choose_step(path, _step_numbers(f), step)
-        g = _open_group(f, path, n)
-        where = f"{path} {_step_name(n)}"
-        file_attrs = {k: plain_attr(v) for k, v in f.attrs.items()}
-        step_attrs = {k: plain_attr(v) for k, v in g.attrs.items()}
-        ndim = _dimension(path, file_attrs, g, dim)
-        missing: list[str] = []
-        if LAYOUT_ATTR in step_attrs:
-            try:
-                layout = json.loads(step_attrs[LAYOUT_ATTR])
-            except (TypeError, ValueError) as exc:
-                raise DataFileError(f"{where}: attribute {LAYOUT_ATTR} is not valid JSON ({exc})") from exc
-            strict = True
-        else:
-            layout = _flecsph_layout(g, ndim)
-            strict = False
-        x_names = layout.get("x")
-        if not isinstance(x_names, list) or not x_names or x_names[0] not in g:
-            raise DataFileError(f"{where}: no position dataset 'x'")
-        if g[x_names[0]].ndim != 1:
-            raise DataFileError(f"{where}: dataset {x_names[0]!r} is not 1-D")
-        count = g[x_names[0]].shape[0]
-        particles = Particles(count, ndim)
-        for name, entry in layout.items():
-            names = [entry] if isinstance(entry, str) else list(entry)
-            absent = [ds for ds in names if ds not in g]
-            if absent:
-                if strict or name == "x":
-                    raise DataFileError(f"{where}: dataset {absent[0]!r} of field {name!r} is missing")
-                missing.extend(absent)
-                continue  # basic field keeps its default: zeros (ids 0..N-1)
-            columns = []
-            for ds in names:
-                arr = g[ds][()]
-                if arr.shape != (count,):
-                    raise DataFileError(f"{where}: dataset {ds!r} has shape {arr.shape}, expected ({count},)")
-                columns.append(arr)
-            data = columns[0] if isinstance(entry, str) else np.column_stack(columns)
-            put_field(particles, name, data, where)
-        if check_finite:
-            check_finite_positions(particles, where)
+    stack: list = []
+    f = _open(path)
+    try:
+        return _read_snapshot(f, path, step, dim, check_finite, allow_external, stack)
+    finally:
+        for other in reversed(stack):
+            with contextlib.suppress(Exception):
+                other.close()
+        with contextlib.suppress(Exception):
+            f.close()
+
+
+def _read_snapshot(f, path, step, dim, check_finite, allow_external, stack):
+    n = _choose_step(path, _step_numbers(f), step)
+    g, where = _open_group(f, path, n, allow_external, stack)
+    file_attrs = v.read_attrs(f, escape(path), required=("dimension",))
+    step_attrs = v.read_attrs(g, where, required=STEP_ATTRS)
+    ndim = _dimension(path, file_attrs, g, dim)
+    v.check_box(f"{escape(path)}: file attribute", file_attrs, ndim)
+    missing: list[str] = []
+    if LAYOUT_ATTR in step_attrs:
+        raw = step_attrs[LAYOUT_ATTR]
+        try:
+            layout = json.loads(raw)
+        except (TypeError, ValueError) as exc:
+            raise DataFileError(f"{where}: attribute {LAYOUT_ATTR} is not valid JSON ({exc})") from None
+        layout = _check_layout(layout, where, ndim)
+    else:
+        layout = _flecsph_layout(g, ndim, where)
+
+    # the datasets, checked before anything is read
+    datasets: dict[str, list] = {}
+    count = None
+    for name, entry in layout.items():
+        names = [entry] if isinstance(entry, str) else list(entry)
+        objs = [v.get_member(g, ds, where, allow_external=allow_external, kind=h5py.Dataset) for ds in names]
+        absent = [ds for ds, obj in zip(names, objs) if obj is None]
+        if absent:
+            if name == "x":
+                raise DataFileError(f"{where}: dataset {quoted(absent[0])} of field {quoted(name)} is missing")
+            missing.extend(absent)
+            continue
+        expect = "int" if name == "id" else "float" if name in _FLOAT_FIELDS else "any"
+        for ds, obj in zip(names, objs):
+            v.check_storage(obj, where, ds, allow_external=allow_external)
+            v.check_dtype(obj, where, ds, expect)
+            with v.guard(where, f"dataset {quoted(ds)}"):
+                shape = obj.shape
+            if shape is None or len(shape) != 1:
+                raise DataFileError(f"{where}: dataset {quoted(ds)} has shape {shape}, expected (N,)")
+            if count is None:  # the first is x's first axis
+                count = v.check_count(f"{where}: dataset {quoted(ds)}", shape[0])
+            elif shape != (count,):
+                raise DataFileError(f"{where}: dataset {quoted(ds)} has shape {shape}, expected ({count},)")
+        datasets[name] = objs
+    declared = step_attrs.get("nparticles")
+    if declared is not None and v.number(where, "nparticles", declared, int) != count:
+        raise DataFileError(f"{where}: attribute 'nparticles' = {declared} but the datasets hold {count} particles")
+    ncols = sum(len(objs) for objs in datasets.values()) + 10 * (ndim + 1)
+    v.check_memory(where, 2 * 8 * count * ncols, count)
+
+    particles = Particles(count, ndim)
+    ids = particles.id
+    if "id" in datasets:  # first: the other checks name particles by id
+        ids = v.check_ids(where, layout["id"], v.read_dataset(datasets["id"][0], where, layout["id"]))
+    data = {"id": ids} if "id" in datasets else {}
+    for name, objs in datasets.items():
+        if name == "id":
+            continue
+        entry = layout[name]
+        names = [entry] if isinstance(entry, str) else list(entry)
+        columns = []
+        for ds, obj in zip(names, objs):
+            col = v.read_dataset(obj, where, ds)
+            if name in _FLOAT_FIELDS:
+                col = col.astype(np.float64, copy=False)
+            if check_finite:
+                v.check_finite(where, ds, col, ids)
+            columns.append(col)
+        data[name] = columns[0] if isinstance(entry, str) else np.column_stack(columns)
+    for name, arr in data.items():
+        put_field(particles, name, arr, where)
 
     def attr(key, default, kind):
         if key in step_attrs:
-            return kind(step_attrs[key])
+            return v.number(where, key, step_attrs[key], kind)
         missing.append(f"attribute {key}")
         return default
 
-    time = step_attrs.get("time", step_attrs.get("TimeValue"))
-    if time is None:
+    if "time" in step_attrs:
+        time = v.number(where, "time", step_attrs["time"])
+    elif "TimeValue" in step_attrs:
+        time = v.number(where, "TimeValue", step_attrs["TimeValue"])
+    else:
         missing.append("attribute time")
         time = 0.0
+    snapshot = v.number(where, "snapshot", step_attrs["snapshot"], int) if "snapshot" in step_attrs else n
     info = SnapshotInfo(
         path=path,
         step=n,
-        snapshot=int(step_attrs.get("snapshot", n)),
-        time=float(time),
+        snapshot=snapshot,
+        time=time,
         iteration=attr("iteration", 0, int),
         timestep=attr("timestep", 0.0, float),
         dimension=ndim,

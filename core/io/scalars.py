@@ -12,6 +12,12 @@ per :meth:`ScalarLog.log`, every value as ``%.16e``: 17 significant digits,
 enough for any float64 to read back bit for bit.  The file is flushed after
 each line, so a crashed run keeps every line it logged.
 
+A restart continues the log (``append=True``) after dropping the rows past
+its iteration (``truncate_after``), so no step appears twice; the dropping
+rewrites the file under a temporary name and renames it, so a crash in it
+leaves the old log whole.  An ``OSError`` while writing (disk full, read-only)
+is an :class:`~flecsph.core.io._files.OutputError` naming the file and errno.
+
 :func:`conserved_quantities` computes the sums the log usually holds.  Units
 are written in code units of mass ``M``, length ``L`` and time ``T``.
 """
@@ -23,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flecsph.core.io._files import DataFileError
+from flecsph.core.io._files import DataFileError, OutputError, atomic_path, output_errors, quoted
 
 __all__ = ["ScalarLog", "conserved_quantities", "conserved_columns", "relative_drifts"]
 
@@ -59,30 +65,84 @@ def _parse_columns(columns) -> tuple[list[str], list[str]]:
 class ScalarLog:
     """Append one line of values per :meth:`log` to a plain-text table.
 
+    ``ScalarLog(path, columns, append=False, truncate_after=None)``
+
     ``columns``: names, ``(name, unit)`` pairs, or a mapping name -> unit
     (units without spaces; ``-`` when not given).  With ``append=True`` an
     existing file with the same column names is continued (a restarted
-    run); otherwise the file is started afresh.
+    run); otherwise the file is started afresh.  ``truncate_after`` (with
+    ``append=True``): the rows whose step column (``step``, else
+    ``iteration``, else the first column) is greater than it are dropped
+    first, atomically, so a restart from iteration ``truncate_after`` never
+    logs a step twice.  A partial last line (a run killed while writing it)
+    is dropped too.  Errors: :class:`DataFileError` if the existing file's
+    columns differ; :class:`OutputError` (file and errno) if the file cannot
+    be written, here or in :meth:`log`.
     """
 
-    def __init__(self, path, columns: Iterable | Mapping, *, append: bool = False):
+    def __init__(self, path, columns: Iterable | Mapping, *, append: bool = False,
+                 truncate_after: int | float | None = None):
         self.path = Path(path)
         self.columns, self.units = _parse_columns(columns)
         header = "#" + "".join(f" {name:>{_WIDTH}}" for name in self.columns)
         units = "#" + "".join(f" {'[' + unit + ']':>{_WIDTH}}" for unit in self.units)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        if append and self.path.exists() and self.path.stat().st_size > 0:
-            with open(self.path) as existing:
-                first = existing.readline().lstrip("#").split()
-            if first != self.columns:
-                raise DataFileError(
-                    f"{self.path}: cannot append, its columns are {first}, not {self.columns}"
-                )
-            self._file = open(self.path, "a")
-        else:
-            self._file = open(self.path, "w")
-            self._file.write(header + "\n" + units + "\n")
-            self._file.flush()
+        self.dropped_rows = 0
+        with output_errors(self.path):
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            if append and self.path.exists() and self.path.stat().st_size > 0:
+                self._continue(truncate_after)
+                self._file = open(self.path, "a")
+            else:
+                self._file = open(self.path, "w")
+                self._file.write(header + "\n" + units + "\n")
+                self._file.flush()
+
+    def _step_column(self) -> int:
+        for name in ("step", "iteration"):
+            if name in self.columns:
+                return self.columns.index(name)
+        return 0
+
+    def _continue(self, truncate_after) -> None:
+        """Check the existing file's columns; drop rows past ``truncate_after`` and a partial last line."""
+        try:
+            text = self.path.read_text(encoding="utf-8", errors="replace")
+        except OSError as exc:
+            raise DataFileError(f"{self.path}: cannot be read to continue it ({exc.strerror})") from exc
+        lines = text.splitlines(keepends=True)
+        first = lines[0].lstrip("#").split() if lines else []
+        if first != self.columns:
+            shown = "[" + ", ".join(quoted(c) for c in first[:50]) + "]"
+            raise DataFileError(f"{self.path}: cannot append, its columns are {shown}, not {self.columns}")
+        col = self._step_column()
+        kept, dropped = [], 0
+        for line in lines:
+            if line.startswith("#"):
+                kept.append(line)
+                continue
+            if not line.endswith("\n"):  # the partial line of a killed run
+                dropped += 1
+                continue
+            fields = line.split()
+            if not fields:
+                kept.append(line)
+                continue
+            try:
+                step = float(fields[col]) if len(fields) == len(self.columns) else None
+            except ValueError:
+                step = None
+            if step is None:
+                dropped += 1  # not a row of this table: damaged
+                continue
+            if truncate_after is not None and step > truncate_after:
+                dropped += 1
+                continue
+            kept.append(line)
+        self.dropped_rows = dropped
+        if dropped:
+            with atomic_path(self.path) as tmp:
+                with open(tmp, "w", encoding="utf-8") as out:
+                    out.writelines(kept)
 
     def log(self, values: Mapping) -> None:
         """Write one line; ``values`` must hold exactly the columns."""
@@ -96,12 +156,16 @@ class ScalarLog:
                 parts.append(f"not columns of the log {unknown}")
             raise ValueError(f"{self.path}: scalar log values: {'; '.join(parts)}")
         line = "".join(f" {float(values[c]):{_WIDTH}.16e}" for c in self.columns)
-        self._file.write(line + "\n")
-        self._file.flush()
+        with output_errors(self.path):
+            self._file.write(line + "\n")
+            self._file.flush()
 
     def close(self) -> None:
         if not self._file.closed:
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError as exc:  # the last buffered bytes could not be written
+                raise OutputError.from_os(self.path, exc) from exc
 
     def __enter__(self):
         return self

@@ -187,7 +187,7 @@ def del_step_attr(f, rng, s):
 
 @_h5
 def del_time(f, rng, s):
-    g = _group(f)
+    g = f["state"] if "state" in f else _group(f)
     for k in ("time", "TimeValue"):
         if k in g.attrs:
             del g.attrs[k]
@@ -353,6 +353,9 @@ def bad_count_attr(f, rng, s):
 
 def _time_holder(f):
     return f["state"] if "state" in f else _group(f)
+
+
+_time_holder_doc = "state of a checkpoint, the step group of a snapshot"
 
 
 @_h5

@@ -77,23 +77,28 @@ def test_snapshot_round_trip_is_bitwise(tmp_path, dim, paraview_compat):
     written = []
     for k in range(3):
         p = make_particles(17 + k, dim, seed=k)  # the particle count may change between steps
-        p.u[0], p.rho[1] = np.nan, -0.0  # not positions: stored as they are
+        p.u[0], p.rho[1] = np.nan, -0.0  # stored as they are (a failed run's snapshot is worth having)
         p.fields["type"] = np.arange(p.n, dtype=np.int32)  # a non-float extra field keeps its dtype
         writer.write(p, step=10 * k, time=0.1 * k, dt=0.01 * (k + 1))
         written.append(p)
     index = tmp_path / "run.h5part"
     assert list_steps(index) == [0, 1, 2]
     for k, p in enumerate(written):
-        got, info = read_snapshot(index, k)
+        got, info = read_snapshot(index, k, check_finite=False)
         assert_bitwise(p, got)
         assert (info.step, info.snapshot, info.iteration) == (k, k, 10 * k)
         assert info.time == 0.1 * k and info.timestep == 0.01 * (k + 1)
         assert info.dimension == dim and info.missing == ()
         # each step file stands alone
-        alone, alone_info = read_snapshot(tmp_path / f"run_{k:05d}.h5part")
+        alone, alone_info = read_snapshot(tmp_path / f"run_{k:05d}.h5part", check_finite=False)
         assert_bitwise(p, alone)
         assert alone_info.snapshot == k and alone_info.attrs["kernel"] == "wendland_c4"
-    last, info = read_snapshot(index)  # default: the last step
+        # by default the NaN u is refused, naming the step file, the dataset and the particle
+        with pytest.raises(DataFileError) as refused:
+            read_snapshot(index, k)
+        assert str(refused.value) == (f"{index} Step#{k} (run_{k:05d}.h5part): dataset 'u' is not finite "
+                                      f"(NaN or inf) for particle id {p.id[0]}")
+    last, info = read_snapshot(index, check_finite=False)  # default: the last step
     assert_bitwise(written[-1], last)
     assert info.step == 2 and info["time"] == info.time
 
@@ -242,7 +247,7 @@ def test_reads_flecsph_layout(tmp_path, dim):
     _, state = read_restart(path)
     attrs = state.pop("attrs")
     assert attrs["dimension"] in (1, 2, 3)
-    assert state == {"time": 0.25, "step": 100, "dt": 1e-4, "snapshot": 1}
+    assert state == {"time": 0.25, "step": 100, "dt": 1e-4, "snapshot": 1, "missing": ["a" + a for a in axes]}
 
 
 def test_flecsph_file_without_dimension_attribute(tmp_path):
@@ -350,8 +355,9 @@ def test_checkpoint_restart_is_bitwise(tmp_path, dim):
     }
     path = tmp_path / "chk" / "restart.h5"
     write_checkpoint(path, p, state)
-    got, got_state = read_checkpoint(path)
+    got, got_state = read_checkpoint(path, check_finite=False)
     assert_bitwise(p, got)
+    assert got_state.pop("missing") == []
     assert list(got_state) == list(state)
     for key, value in state.items():
         back = got_state[key]
@@ -360,6 +366,12 @@ def test_checkpoint_restart_is_bitwise(tmp_path, dim):
             assert back.dtype == value.dtype and back.shape == value.shape and back.tobytes() == value.tobytes()
         else:
             assert back == value, key
+    with pytest.raises(DataFileError) as refused:  # a restart refuses the NaN position
+        read_restart(path)
+    assert str(refused.value) == (f"{path} particles: dataset 'x' is not finite (NaN or inf) "
+                                  f"for particle id {p.id[0]}")
+    p.x[0, 0] = 0.0
+    write_checkpoint(path, p, {**state, "dt_history": np.array([1e-3, 2e-3])})
     assert read_restart(path)[1]["time"] == state["time"]
     assert [f.name for f in path.parent.iterdir()] == ["restart.h5"]  # no temporary left
 
@@ -384,7 +396,7 @@ def test_snapshot_is_a_restart_source(tmp_path):
     got, state = read_restart(tmp_path / "run.h5part")
     assert_bitwise(p, got)
     assert state.pop("attrs")["dimension"] == 2  # the file attributes come along
-    assert state == {"time": 0.75, "step": 77, "dt": 2.5e-3, "snapshot": 0}
+    assert state == {"time": 0.75, "step": 77, "dt": 2.5e-3, "snapshot": 0, "missing": []}
 
 
 # ----------------------------------------------------------------------------
@@ -412,9 +424,10 @@ def test_read_errors_name_the_file_and_the_problem(tmp_path):
     p.x[3, 1] = np.nan
     p.x[4, 0] = np.inf
     writer.write(p, 1, 1.0, 1.0)
-    ids = f"{p.id[3]}, {p.id[4]}"
-    with pytest.raises(DataFileError, match=f"Step#1: non-finite position .* particle id {ids}"):
+    with pytest.raises(DataFileError) as refused:
         read_snapshot(index)
+    assert str(refused.value) == (f"{index} Step#1 (run_00001.h5part): dataset 'x' is not finite "
+                                  f"(NaN or inf) for particle id {p.id[4]}")
     assert np.isnan(read_snapshot(index, check_finite=False)[0].x[3, 1])
     with pytest.raises(DataFileError, match="not a flecsph checkpoint"):
         read_checkpoint(index)
