@@ -8,13 +8,23 @@
     flecsph bench [--quick]        run time against error over a suite of scenes
 
 Errors in the user's input are printed as one message naming the file, line
-and key, with exit status 2; no traceback reaches the user for them.
+and key, with exit status 2; no traceback reaches the user for them.  Every
+line of an error message carries the ``flecsph: error:`` prefix, and text
+that came from a file is printed escaped (no terminal control sequences).
+
+Exit status: 0 done; 2 an error in the input (or another FlecsphError);
+3 a run that failed (its state went bad, an output file could not be
+written); 128 + N a run stopped by signal N (SIGINT 130, SIGTERM 143): at the
+end of its current step, with a snapshot and a checkpoint, and the command
+that continues it is printed.  A second signal stops at once.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
+import signal
 import sys
 import warnings
 
@@ -25,8 +35,45 @@ EXIT_USAGE = 2
 EXIT_FAILURE = 3
 
 
+def printable(text) -> str:
+    """``text`` with every non-printable character (but the line break) escaped as
+    ``repr`` does (``\\x1b``, ``\\u202e``): names read from files must not reach
+    the terminal as control sequences."""
+    text = str(text)
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() or ch == "\n" else repr(ch)[1:-1] for ch in text)
+
+
+def say(prefix: str, message, file=None) -> None:
+    """Print ``message`` with ``prefix`` on each of its lines, escaped."""
+    lines = printable(message).splitlines() or [""]
+    for line in lines:
+        print(f"{prefix}{line}", file=file or sys.stderr)
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None):
-    print(f"flecsph: warning: {message}", file=sys.stderr)
+    say("flecsph: warning: ", message)
+
+
+class _Stop(BaseException):
+    """A signal that stops the command at once (outside a run, or a second signal).
+
+    A BaseException, as KeyboardInterrupt is, so that no ``except Exception`` on
+    the way up swallows it."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+
+def _on_signal(signum, frame):
+    """SIGINT/SIGTERM: a running simulation stops at the end of its step with a
+    checkpoint; anything else (or a second signal) stops at once."""
+    hydro = sys.modules.get("flecsph.drivers.hydro")
+    if hydro is not None and hydro.request_stop(signum):
+        return
+    raise _Stop(signum)
 
 
 def _slot(name: str) -> str:
@@ -148,6 +195,14 @@ def cmd_check(args) -> int:
     return 0
 
 
+def _continue_command(args, checkpoint) -> str:
+    words = ["flecsph", "run", str(args.file)]
+    for item in args.set:
+        words += ["--set", item]
+    words += ["--restart", str(checkpoint)]
+    return " ".join(shlex.quote(w) for w in words)
+
+
 def cmd_run(args) -> int:
     from pathlib import Path
 
@@ -163,18 +218,26 @@ def cmd_run(args) -> int:
         raise FlecsphError(f"output.prefix = {prefix!r}: cannot make the folder {str(folder)!r} "
                            f"({exc.strerror})") from None
     driver = cfg.component("driver")
-    print(f"flecsph: {args.file}: driver {driver.name}, dimension {cfg.dimension}, "
-          f"output {prefix}.h5part")
+    say("", f"flecsph: {args.file}: driver {driver.name}, dimension {cfg.dimension}, "
+            f"output {prefix}.h5part", file=sys.stdout)
     try:
         sim = driver.run(cfg, text, restart=args.restart)
     except FlecsphError as exc:
-        if type(exc).__name__ == "RunFailure":
+        name = type(exc).__name__
+        if name == "RunFailure":
             good = (f"the last good snapshots are in {prefix}.h5part"
                     if getattr(exc, "snapshots_written", 1) else "no snapshot was written")
-            print(f"flecsph: run failed: {exc}\n"
-                  f"flecsph: {good}; the failing state is in {prefix}.failed.h5part",
-                  file=sys.stderr)
+            failed = getattr(exc, "failed_path", f"{prefix}.failed.h5part")
+            where = (f"the failing state is in {failed}" if failed else
+                     f"the failing state could not be written ({getattr(exc, 'failed_error', None)})")
+            say("flecsph: run failed: ", exc)
+            say("flecsph: ", f"{good}; {where}")
             return EXIT_FAILURE
+        if name == "Interrupted":
+            checkpoint = getattr(exc, "checkpoint", None)
+            more = f"; continue with: {_continue_command(args, checkpoint)}" if checkpoint else ""
+            say("flecsph: ", f"{exc}{more}")
+            return exc.exit_status
         raise
     startup = getattr(sim, "startup_seconds", 0.0)
     print(f"flecsph: done: step {sim.step}, t = {sim.t:.6g}; start-up (compile and first "
@@ -206,8 +269,8 @@ def cmd_compare(args) -> int:
     from flecsph.drivers.compare import compare_snapshot, plot_profiles
 
     errors, data = compare_snapshot(args.snapshot, args.step)
-    print(f"{args.snapshot}: {data['generator']}, t = {data['time']:.6g}, "
-          f"{int(data['mask'].sum())} of {data['n']} particles compared")
+    say("", f"{args.snapshot}: {data['generator']}, t = {data['time']:.6g}, "
+            f"{int(data['mask'].sum())} of {data['n']} particles compared", file=sys.stdout)
     print("L1 errors against the exact solution:")
     for field, err in errors.items():
         print(f"  {field:4s} {err:.4e}")
@@ -217,7 +280,7 @@ def cmd_compare(args) -> int:
 
         if not Path(png).resolve().parent.is_dir():
             raise FlecsphError(f"--plot {png}: the folder {str(Path(png).parent)!r} does not exist")
-        print(f"plot: {plot_profiles(data, png)}")
+        say("plot: ", plot_profiles(data, png), file=sys.stdout)
     return 0
 
 
@@ -277,21 +340,45 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _install_signals():
+    """SIGINT and SIGTERM through :func:`_on_signal`; returns the handlers to restore
+    (none when not in the main thread, where Python cannot set them)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[signum] = signal.signal(signum, _on_signal)
+        except (ValueError, OSError):  # pragma: no cover - an embedding that forbids it
+            pass
+    return previous
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     warnings.showwarning = _show_warning
+    previous = _install_signals()
     try:
         return args.func(args)
     except BrokenPipeError:  # `flecsph schema | head`
         sys.stderr.close()
         return 0
     except FlecsphError as exc:
-        print(f"flecsph: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        say("flecsph: error: ", exc)
+        return int(getattr(exc, "exit_status", EXIT_USAGE))
+    except _Stop as stop:
+        name = signal.Signals(stop.signum).name
+        say("flecsph: ", f"interrupted by {name}: stopped at once, no checkpoint written")
+        return 128 + stop.signum
     except KeyboardInterrupt:
-        print("flecsph: interrupted", file=sys.stderr)
+        say("flecsph: ", "interrupted")
         return 130
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -25,7 +25,7 @@ from flecsph.core.sph import compose_loops
 from flecsph.core.traversal import neighbour_lists
 from flecsph.core.tree import build_tree, take
 
-__all__ = ["HydroSimulation", "RunFailure"]
+__all__ = ["HydroSimulation", "Run", "RunFailure", "RunOutputError", "Interrupted", "request_stop"]
 
 #: neighbour lists are searched with h * (1 + margin) so h may grow by that
 #: much during its iteration without a new search (h changes by well under 1%
@@ -206,13 +206,14 @@ class HydroSimulation:
             else:
                 p.h = p.fields["_h0"].copy()  # retry from the step's starting h, wider
             hsearch = p.h * (1.0 + margin)
+            ids = p.id  # in the order the tree is given the particles (a ParticleError's index)
             with _Timer(self.phases, "tree"):
                 box = (self.box_lo, self.box_hi) if any(self.periodic) else None
                 try:
                     tree = build_tree(p.x, p.m, hsearch, bucket_size=cfg.tree.bucket_size,
                                       curve=cfg.tree.curve, box=box, periodic=self.periodic)
                 except ValueError as exc:  # a NaN position, a non-finite h, ...
-                    raise RunFailure(f"step {self.step}, t = {self.t:.6g}: {exc}") from None
+                    raise self._core_failure(exc, ids) from None
                 order = tree.order
                 if not np.array_equal(order, np.arange(p.n)):
                     self._sort_by_tree(tree)
@@ -225,7 +226,7 @@ class HydroSimulation:
                 try:
                     off, nbr = neighbour_lists(tree, ncrit=cfg.tree.ncrit, numbering="tree")
                 except ValueError as exc:  # h too large for the periodic box, ...
-                    raise RunFailure(f"step {self.step}, t = {self.t:.6g}: {exc}") from None
+                    raise self._core_failure(exc, ids) from None
             with _Timer(self.phases, "density"), self._arithmetic("the density pass"):
                 if self.grad_h:
                     maxit = self.formulation.params.h_iterations if variable_h else 0
@@ -285,6 +286,17 @@ class HydroSimulation:
         p = self.p
         return ", ".join(f"{k} = {float(p.fields[k][i]):.6g}" for k in ("rho", "u", "P", "h", "m"))
 
+    def _core_failure(self, exc, ids):
+        """A core routine's ValueError as a RunFailure; a ParticleError's array index
+        becomes the particle's id (``ids``: the ids in the arrays the routine got)."""
+        text = str(exc)
+        index = getattr(exc, "index", None)
+        if index is not None and 0 <= index < len(ids):
+            named = f"particle id {int(ids[index])}"
+            old = f"particle at index {index}"
+            text = text.replace(old, named) if old in text else f"{named}: {text}"
+        return RunFailure(f"{self._where()}: {text}")
+
     def _check_coincident(self, tree):
         """Two particles at one position: SPH has no force to part them (r = 0), and
         their grad-h density has Omega = 0 (a division by zero in the pressure term)."""
@@ -341,6 +353,14 @@ class HydroSimulation:
     def finished(self):
         """True when the simulation wants to stop before final_time (a relaxation that converged)."""
         return False
+
+    def checkpoint_extras(self) -> dict:
+        """State beyond the particles and the integrator's arrays that a checkpoint
+        must carry for the restart to continue bitwise (a subclass's scalars)."""
+        return {}
+
+    def restore_extras(self, state) -> None:
+        """Take back what :meth:`checkpoint_extras` stored (a restart from a checkpoint)."""
 
     def _update_switch(self, v, off, nbr):
         """div v, curl v at the new state, then alpha (Cullen & Dehnen 2010)."""
@@ -529,15 +549,34 @@ def _hits(t, interval):
     return k > 0 and abs(t - k * interval) <= 1e-12 * max(abs(t), interval)
 
 
+def allow_external(config) -> bool:
+    """``input.allow_external``: may initial_data / --restart files follow HDF5 external links?"""
+    return bool(getattr(getattr(config, "input", None), "allow_external", False))
+
+
+def refuse_missing_u(config, missing, where):
+    """Data without ``u`` carry u = 0 (the reader does not invent it): only a barotropic
+    EOS, whose u is u(rho), can run from them."""
+    if "u" not in set(missing or ()):
+        return
+    eos = config.component("eos")
+    if getattr(eos, "barotropic", False):
+        return
+    raise FlecsphError(f"{where}: the file has no internal energy (dataset 'u'), and eos = {eos.name} "
+                       "needs it: write u into the file (or generate the initial data with "
+                       "`flecsph generate`), or select a barotropic EOS (eos = polytrope, white_dwarf)")
+
+
 def initial_particles(config):
     """Particles and box from ``initial_data`` (an H5part file) or the selected generator."""
     if config.initial_data is not None:
         from flecsph.core.io.h5part import read_snapshot
 
-        particles, info = read_snapshot(config.initial_data)
+        particles, info = read_snapshot(config.initial_data, allow_external=allow_external(config))
         if info.dimension != config.dimension:
             raise FlecsphError(f"initial_data {config.initial_data}: dimension {info.dimension}, "
                                f"but the run has dimension = {config.dimension}")
+        refuse_missing_u(config, getattr(info, "missing", ()), f"initial_data = {config.initial_data}")
         return particles, box_from_attrs(info.attrs, config.dimension)
     gen = config.component("generator")
     if gen is None:
@@ -551,8 +590,74 @@ def initial_particles(config):
     return particles, getattr(gen, "box", None)
 
 
+class Interrupted(FlecsphError):
+    """SIGINT or SIGTERM stopped the run: at the end of a step, with a checkpoint
+    (``checkpoint`` its path), or at once (``checkpoint`` None).
+
+    ``exit_status`` is 128 + the signal number, as a shell reports a process the
+    signal killed.
+    """
+
+    def __init__(self, signum, step=None, time=None, checkpoint=None, detail=None):
+        import signal as _signal
+
+        self.signum = int(signum)
+        self.signal_name = _signal.Signals(self.signum).name
+        self.step, self.time, self.checkpoint = step, time, checkpoint
+        self.exit_status = 128 + self.signum
+        if detail is None:
+            detail = (f"at step {step}, t = {time:.6g}: checkpoint {checkpoint}" if checkpoint is not None
+                      else "before the run had a checkpoint: nothing to continue from")
+        super().__init__(f"interrupted by {self.signal_name} {detail}")
+
+
+class RunOutputError(FlecsphError):
+    """An output file could not be written: the run stopped.  The message holds the
+    OutputError's (file, errno), the step, where the earlier snapshots are and
+    whether, and where, a checkpoint was written (``checkpoint``: its path or None)."""
+
+    exit_status = 3
+
+    def __init__(self, message, errno=None, checkpoint=None):
+        super().__init__(message)
+        self.errno = errno
+        self.checkpoint = checkpoint
+
+
+class _StopRequest:
+    """A stop asked by a signal handler, polled by the run at the end of each step."""
+
+    def __init__(self):
+        self.signum = None
+        self.polling = 0
+
+
+_STOP = _StopRequest()
+
+
+def request_stop(signum) -> bool:
+    """Ask the running :class:`Run` to stop at the end of its current step, with a
+    checkpoint (for a signal handler, e.g. the CLI's on SIGINT/SIGTERM).
+
+    True: a run is polling and will stop.  False: no run is (or one was asked
+    already): the caller should stop at once.
+    """
+    if _STOP.polling and _STOP.signum is None:
+        _STOP.signum = int(signum)
+        return True
+    return False
+
+
 class Run:
-    """A run of the hydro driver with its output (snapshots, checkpoints, scalars)."""
+    """A run of the hydro driver with its output (snapshots, checkpoints, scalars).
+
+    :meth:`execute` holds the output lock of ``<prefix>.h5part`` for the whole run
+    (a second run on a live prefix is refused before it writes anything); a stop
+    asked through :func:`request_stop` (the CLI's SIGINT/SIGTERM) ends it at the end
+    of the current step with a snapshot and a checkpoint (:class:`Interrupted`); an
+    output file that cannot be written ends it with :class:`RunOutputError`, the
+    earlier snapshots kept and a checkpoint written where it can be.
+    """
 
     simulation_class = HydroSimulation
 
@@ -566,17 +671,24 @@ class Run:
         self.echo = echo or (lambda *a, **k: None)
         prefix = config.output.prefix
         self.snapshot_path = self.dir / f"{prefix}.h5part"
-        self.checkpoint_path = self.dir / f"{prefix}.checkpoint.h5"
+        checkpoint_dir = getattr(config.output, "checkpoint_dir", None)
+        if checkpoint_dir:  # e.g. on another disk: every checkpoint goes there
+            self.checkpoint_path = self.dir / checkpoint_dir / f"{Path(prefix).name}.checkpoint.h5"
+        else:
+            self.checkpoint_path = self.dir / f"{prefix}.checkpoint.h5"
         self.scalar_path = self.dir / f"{prefix}.scalars.dat"
         self.failed_path = self.dir / f"{prefix}.failed.h5part"
         self.config_path = self.dir / f"{prefix}.config.par"
+        self.restart = restart
         if restart is not None:
             from flecsph.core.io.checkpoint import read_restart
 
-            particles, state = read_restart(restart)
+            particles, state = read_restart(restart, allow_external=allow_external(config))
             if particles.dim != config.dimension:
                 raise FlecsphError(f"--restart {restart}: its particles are {particles.dim}D, "
                                    f"but the run has dimension = {config.dimension}")
+            refuse_missing_u(config, state.get("missing", ()), f"--restart {restart}")
+            self._check_kinds(restart, state)
             box = box_from_attrs(state, config.dimension) or box_from_attrs(
                 state.get("attrs") or {}, config.dimension)
         else:
@@ -593,6 +705,31 @@ class Run:
         self.sim = self.simulation_class(config, particles, box=box, parallel=parallel)
         self.state = state
         self.box = box
+        self.writer = None
+        self.last_checkpoint = None  # (step, path) of the last checkpoint this run wrote
+        self._writing_checkpoint = False
+
+    def _kinds(self):
+        """What a checkpoint must match to continue this run bitwise."""
+        formulation = self.config.component("formulation")
+        return {"formulation": formulation.name, "energy": formulation.energy,
+                "eos": self.config.component("eos").name}
+
+    def _check_kinds(self, restart, state):
+        """A checkpoint continues only the physics that wrote it: a total-energy
+        checkpoint under formulation = standard would read e as u."""
+        run = self._kinds()
+        differ = [k for k in run if k in state and str(state[k]) != run[k]]
+        if not differ:
+            return
+        was = ", ".join(f"{k} = {state[k]}" for k in differ)
+        now = ", ".join(f"{k} = {run[k]}" for k in differ)
+        keys = [k for k in ("formulation", "eos") if k in state and str(state[k]) != run[k]]
+        fix = (" and ".join(f"{k} = {state[k]}" for k in keys) if keys
+               else f"the formulation whose energy is {state['energy']}")
+        raise FlecsphError(f"--restart {restart}: the checkpoint was written with {was}, but this run "
+                           f"has {now}: a checkpoint continues only the run that wrote it (select "
+                           f"{fix}, or start anew from one of its snapshots with initial_data = FILE)")
 
     def _attrs(self):
         import flecsph
@@ -613,9 +750,10 @@ class Run:
 
     def _checkpoint_state(self):
         sim = self.sim
-        state = {"time": sim.t, "step": sim.step, "dt": sim.dt, "energy": sim.energy,
+        state = {"time": sim.t, "step": sim.step, "dt": sim.dt, **self._kinds(),
                  "dudt": sim.dudt, "omega": sim.omega, "vsig": sim.vsig, "v_eval": sim._v_eval,
                  "divv": sim.divv}
+        state.update(sim.checkpoint_extras())
         if self.box is not None:
             state["box_lo"] = np.asarray(self.box[0], dtype=float)
             state["box_hi"] = np.asarray(self.box[1], dtype=float)
@@ -634,6 +772,7 @@ class Run:
             sim._v_eval = np.array(state["v_eval"], dtype=float).reshape(sim.p.v.shape)
             if sim.energy == "total":
                 sim.e = sim.p.fields["e"]
+            sim.restore_extras(state)
             return True
         return False
 
@@ -642,18 +781,48 @@ class Run:
         from flecsph.core.io.h5part import SnapshotWriter
 
         sim = self.sim
+        for name in [k for k in sim.p.fields if k.startswith("_")]:
+            del sim.p.fields[name]  # a step's scratch (_h0, _vh, _eh), left by the failure
         SnapshotWriter(self.failed_path, sim.dim, self._attrs()).write(
             sim.p, step=sim.step, time=sim.t, dt=sim.dt)
+
+    def _fail(self, exc):
+        """Record on a RunFailure what was written: good snapshots, the failing state."""
+        from flecsph.core.io._files import OutputError
+
+        exc.snapshots_written = len(self.writer.steps) if self.writer is not None else 0
+        exc.failed_path = None
+        exc.failed_error = None
+        try:
+            self._write_failed()
+            exc.failed_path = str(self.failed_path)
+        except OutputError as err:  # the run's own failure stays the message
+            exc.failed_error = str(err)
 
     def write_snapshot(self):
         sim = self.sim
         with _Timer(sim.phases, "io"):
             self.writer.write(sim.p, step=sim.step, time=sim.t, dt=sim.dt)
+        self._last_written = sim.step
+
+    def write_checkpoint(self):
+        from flecsph.core.io.checkpoint import write_checkpoint
+
+        sim = self.sim
+        self._writing_checkpoint = True
+        with _Timer(sim.phases, "io"):
+            write_checkpoint(self.checkpoint_path, sim.p, self._checkpoint_state())
+        self._writing_checkpoint = False
+        self.last_checkpoint = (sim.step, self.checkpoint_path)
 
     def execute(self):
         """Run to the end; per-phase wall times and compile time go to <prefix>.timings.json."""
         from numba.core import event
 
+        from flecsph.core.io.lock import OutputLock
+
+        lock = OutputLock(self.snapshot_path)
+        lock.acquire()  # OutputBusyError: another live run has this prefix; nothing is touched
         compile_seconds = [0.0]
 
         def on_compile(dt):
@@ -661,15 +830,22 @@ class Run:
 
         wall0 = _time.perf_counter()
         io0 = _time.process_time()
+        _STOP.polling += 1
         try:
-            # numba's compile events (outermost only: nested compiles are not double counted)
-            with event.install_timer("numba:compile", on_compile):
-                return self._execute()
+            try:
+                # numba's compile events (outermost only: nested compiles are not double counted)
+                with event.install_timer("numba:compile", on_compile):
+                    return self._execute()
+            finally:
+                self.compile_seconds = compile_seconds[0]
+                self.wall_seconds = _time.perf_counter() - wall0
+                self.cpu_seconds = _time.process_time() - io0
+                self._write_timings()
         finally:
-            self.compile_seconds = compile_seconds[0]
-            self.wall_seconds = _time.perf_counter() - wall0
-            self.cpu_seconds = _time.process_time() - io0
-            self._write_timings()
+            _STOP.polling -= 1
+            if not _STOP.polling:
+                _STOP.signum = None
+            lock.release()
 
     def timings(self) -> dict:
         """Wall time per phase of the run (s), with compile time and start-up apart."""
@@ -697,13 +873,9 @@ class Run:
             pass
 
     def _execute(self):
-        from flecsph.core.io.checkpoint import write_checkpoint
-        from flecsph.core.io.h5part import SnapshotWriter
-        from flecsph.core.io.scalars import ScalarLog
+        from flecsph.core.io._files import OutputError
 
-        cfg = self.config
         sim = self.sim
-        out = cfg.output
         exact = False
         if self.state is not None:
             exact = self._restore(self.state)
@@ -711,43 +883,105 @@ class Run:
             try:
                 sim.initialise()
             except RunFailure as exc:
-                self._write_failed()
-                exc.snapshots_written = 0
+                self._fail(exc)
                 raise
+        try:
+            return self._steps()
+        except OutputError as exc:
+            raise self._output_failed(exc) from None
+
+    def _output_failed(self, exc):
+        """The RunOutputError for an output file that could not be written: the earlier
+        snapshots are intact; the state is written as a checkpoint where it can be."""
+        from flecsph.core.io._files import OutputError
+
+        sim = self.sim
+        parts = [str(exc), f"the run stopped at step {sim.step}, t = {sim.t:.6g}"]
+        n = len(self.writer.steps) if self.writer is not None else 0
+        parts.append(f"the {n} snapshots written before are intact in {self.snapshot_path}" if n
+                     else "no snapshot was written")
+        saved = None
+        why = None
+        if not self._writing_checkpoint:  # (retrying the checkpoint that just failed is no use)
+            try:
+                self.write_checkpoint()
+                saved = self.checkpoint_path
+            except OutputError as again:
+                why = str(again)
+        if saved is not None:
+            parts.append(f"a checkpoint of step {sim.step} is in {saved} (continue with --restart {saved})")
+        else:
+            text = "no checkpoint could be written" + (f" ({why})" if why else "")
+            if self.last_checkpoint is not None:
+                step, path = self.last_checkpoint
+                text += f"; the last one, of step {step}, is in {path}"
+            if not getattr(self.config.output, "checkpoint_dir", None):
+                text += " (output.checkpoint_dir = FOLDER puts checkpoints on another disk)"
+            parts.append(text)
+        return RunOutputError("; ".join(parts), errno=getattr(exc, "errno", None), checkpoint=saved)
+
+    def _interrupt(self):
+        """A stop was asked (SIGINT, SIGTERM): snapshot and checkpoint of this step."""
+        sim = self.sim
+        if self._last_written != sim.step:
+            self.write_snapshot()
+        self.write_checkpoint()
+        return Interrupted(_STOP.signum, sim.step, sim.t, self.checkpoint_path)
+
+    def _steps(self):
+        from flecsph.core.io._files import OutputError
+        from flecsph.core.io.h5part import SnapshotWriter
+        from flecsph.core.io.scalars import ScalarLog
+
+        cfg = self.config
+        sim = self.sim
+        out = cfg.output
         # the writer clears the prefix's old step files: only once the run has
         # started well, and a restart keeps the snapshots up to its iteration
         start = 0 if self.state is None else SnapshotWriter.resume_step(self.snapshot_path, sim.step)
         self.writer = SnapshotWriter(self.snapshot_path, sim.dim, self._attrs(),
                                      separate_iterations=out.separate_iterations, start_step=start)
         if self.config_text:  # beside the output, once the run has started well
-            self.config_path.write_text(f"# the resolved configuration of this run\n{self.config_text}")
+            try:
+                self.config_path.write_text(f"# the resolved configuration of this run\n{self.config_text}")
+            except OSError as exc:
+                raise OutputError.from_os(self.config_path, exc) from None
         final_time = cfg.time.final_time
         final_iteration = cfg.time.final_iteration
-        columns = None
         log = None
         wall0 = _time.perf_counter()
+        self._last_written = None
         if self.state is None:
             self.write_snapshot()
-        last_written = sim.step
+        else:
+            self._last_written = sim.step  # the restart's own step is in its source's output
+        first_step = sim.step
 
         def scalars():
-            nonlocal log, columns
+            nonlocal log
             q = sim.scalar_quantities()
             q = {"step": sim.step, "time": sim.t, "dt": sim.dt, **q}
             if log is None:
-                columns = list(q)
-                log = ScalarLog(self.scalar_path, columns, append=self.state is not None)
+                # a restart drops the rows from its own iteration on (they are
+                # written again here, so none appears twice)
+                restarted = self.state is not None
+                log = ScalarLog(self.scalar_path, list(q), append=restarted,
+                                truncate_after=first_step - 1 if restarted else None)
             log.log(q)
             return q
 
-        if out.scalar_every:
-            scalars()
         try:
+            if out.scalar_every and (self.state is None or sim.step % out.scalar_every == 0):
+                scalars()
             while True:
+                if not math.isfinite(sim.t):  # (a damaged restart's t = NaN ran forever)
+                    raise RunFailure(f"step {sim.step}: the time t = {sim.t!r} is not finite")
                 done_t = sim.t >= final_time * (1 - 1e-14) - 1e-300
                 done_i = final_iteration is not None and sim.step >= final_iteration
                 if done_t or done_i or sim.finished():
                     break
+                if _STOP.signum is not None:
+                    raise self._interrupt()
                 targets = [final_time]
                 if out.h5data_dt:
                     next_out = (math.floor(sim.t / out.h5data_dt * (1 + 1e-12)) + 1) * out.h5data_dt
@@ -759,21 +993,21 @@ class Run:
                 on_time = bool(out.h5data_dt) and _hits(sim.t, out.h5data_dt)
                 if (out.h5data_every and sim.step % out.h5data_every == 0) or on_time:
                     self.write_snapshot()
-                    last_written = sim.step
                 if out.scalar_every and sim.step % out.scalar_every == 0:
                     scalars()
                 if out.checkpoint_every and sim.step % out.checkpoint_every == 0:
-                    with _Timer(sim.phases, "io"):
-                        write_checkpoint(self.checkpoint_path, sim.p, self._checkpoint_state())
+                    self.write_checkpoint()
                 if out.screen_every and sim.step % out.screen_every == 0:
                     self.echo(progress_line(sim, wall0, final_time))
+            if self._last_written != sim.step:
+                self.write_snapshot()
+            if out.scalar_every and sim.step % out.scalar_every:
+                scalars()
+            self.write_checkpoint()
         except RunFailure as exc:
-            self._write_failed()
-            exc.snapshots_written = len(self.writer.steps)
+            self._fail(exc)
             raise
-        if last_written != sim.step:
-            self.write_snapshot()
-        if out.scalar_every and sim.step % out.scalar_every:
-            scalars()
-        write_checkpoint(self.checkpoint_path, sim.p, self._checkpoint_state())
+        finally:
+            if log is not None:
+                log.close()
         return sim

@@ -108,6 +108,32 @@ class HydroGravitySimulation(HydroSimulation):
         if self.pot.shape[0] == tree.order.shape[0]:
             self.pot = np.ascontiguousarray(self.pot[tree.order])
 
+    def checkpoint_extras(self):
+        # E_grav is the last evaluation's; a checkpoint restart does not evaluate
+        # before its first scalar row (it had E_grav = 0 and E_tot +9.56e48
+        # instead of -8.85e48 after a restart)
+        return {"E_grav": float(self.E_grav)} if self.self_gravity else {}
+
+    def restore_extras(self, state):
+        if not self.self_gravity:
+            return
+        if "E_grav" in state:
+            self.E_grav = float(state["E_grav"])
+        else:  # a checkpoint from before E_grav was kept: the energy of its state
+            self.E_grav = self._potential_energy()
+
+    def _potential_energy(self):
+        """E_grav of the current positions (no forces, no change of state)."""
+        from flecsph.core.tree import build_tree
+
+        p = self.p
+        g = self.gravity_options
+        tree = build_tree(p.x, p.m, p.h, bucket_size=self.config.tree.bucket_size,
+                          curve=self.config.tree.curve)
+        res = self._gravity.gravity(tree, theta=g.theta, order=g.order, softening=g.softening,
+                                    kernel=self.kernel, G=g.G, parallel=self.parallel)
+        return float(res.potential_energy)
+
     def scalar_quantities(self):
         q = super().scalar_quantities()
         if self.self_gravity:

@@ -17,13 +17,13 @@ output.h5data_every = 5
 """
 
 
-def test_injected_nan_names_the_particle_and_keeps_good_snapshots(tmp_path, run_cli, write):
+def test_injected_nan_in_initial_data_is_refused_naming_the_particle(tmp_path, run_cli, write):
+    """The reader checks finiteness (it reached the driver's first check before): a
+    NaN u is refused before anything is written, naming file, step, dataset, id."""
     good = write(SOD, "good.par")
     res = run_cli("generate", str(good), "--set", "output.initial_data_prefix=start", cwd=tmp_path)
     assert res.returncode == 0, res.stderr
-    with h5py.File(tmp_path / "start.h5part", "r") as index:
-        step_file = index["Step#0"].file.filename  # the external link's target
-    with h5py.File(step_file, "r+") as f:
+    with h5py.File(tmp_path / "start_00000.h5part", "r+") as f:
         ids = f["Step#0/id"][...]
         u = f["Step#0/u"][...]
         u[7] = np.nan
@@ -31,11 +31,12 @@ def test_injected_nan_names_the_particle_and_keeps_good_snapshots(tmp_path, run_
     bad_id = int(ids[7])
     text = SOD.replace("generator = sodtube\n", "").replace("generator.lattice_nx = 240\n", "")
     res = run_cli("run", str(write(text + "initial_data = start.h5part\n", "bad.par")), cwd=tmp_path)
-    assert res.returncode == 3
-    assert f"particle id {bad_id} went bad" in res.stderr and "u = nan" in res.stderr
+    assert res.returncode == 2, res.stderr
     assert "Traceback" not in res.stderr
-    diag, info = read_snapshot(tmp_path / "bad.failed.h5part")
-    assert np.isnan(diag.u[diag.id == bad_id]).all()
+    line, = res.stderr.splitlines()
+    assert line.startswith("flecsph: error: start.h5part Step#0") and "dataset 'u'" in line
+    assert line.endswith(f"for particle id {bad_id}"), line
+    assert [p.name for p in tmp_path.glob("bad*")] == ["bad.par"]  # no output of the run
 
 
 def test_failure_mid_run_keeps_earlier_snapshots(tmp_path, simulate):
