@@ -4,7 +4,10 @@
   :func:`list_steps` (FleCSPH's H5part layout, crash-safe);
 - :mod:`.checkpoint`: :func:`write_checkpoint`, :func:`read_checkpoint`,
   :func:`read_restart` (bitwise-exact restart);
-- :mod:`.scalars`: :class:`ScalarLog`, :func:`conserved_quantities`.
+- :mod:`.scalars`: :class:`ScalarLog`, :func:`conserved_quantities`;
+- :mod:`.lock`: :class:`OutputLock` (one run per output prefix);
+- errors: :class:`DataFileError` (a bad input file), :class:`OutputError`
+  (a failed write: file and errno), :class:`OutputBusyError` (prefix in use).
 
 Names are imported on first use, so ``import flecsph.core.io`` does not load
 h5py.
@@ -26,6 +29,9 @@ _EXPORTS = {
     "conserved_columns": "scalars",
     "relative_drifts": "scalars",
     "DataFileError": "_files",
+    "OutputError": "_files",
+    "OutputLock": "lock",
+    "OutputBusyError": "lock",
 }
 
 __all__ = sorted(_EXPORTS)

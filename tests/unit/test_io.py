@@ -287,6 +287,13 @@ def test_sigkill_during_a_large_step_leaves_earlier_snapshots_intact(tmp_path):
             time.sleep(0.05)
             return out
         h5py.Group.create_dataset = create_and_signal
+        # the step is built in memory, then written in 16 MiB os.write calls:
+        # slow them too, so the kill lands between two of them
+        real_write = os.write
+        def slow_write(fd, data):
+            time.sleep(0.05)
+            return real_write(fd, data)
+        os.write = slow_write
         writer.write(big, step=20, time=0.2, dt=0.1)
         open(marker + ".finished", "w").close()
     """)
@@ -590,3 +597,96 @@ def test_paraview_reads_the_index(tmp_path):
         points = np.array(step["points"])
         assert np.array_equal(points[:, 0], p.x[:, 0]) and not points[:, 1:].any()
         assert np.array_equal(step["rho"], p.rho)
+
+
+# ----------------------------------------------------------------------------
+# restart bookkeeping and trust boundaries
+
+
+def test_scalar_log_truncate_after_drops_the_rows_a_restart_recomputes(tmp_path):
+    path = tmp_path / "run.scalars.dat"
+    with ScalarLog(path, ["step", "time", "E"]) as log:
+        for k in range(0, 110, 10):
+            log.log({"step": k, "time": 0.1 * k, "E": 1.0 + k})
+    with open(path, "a") as f:
+        f.write("  1.1000000000000000e+02  1.1")  # the partial row of a killed run
+    kept = path.read_text().splitlines()[:2 + 5]  # header, units, steps 0..40
+    with ScalarLog(path, ["step", "time", "E"], append=True, truncate_after=40) as log:
+        assert log.dropped_rows == 7  # 50..100 and the partial row
+        log.log({"step": 50, "time": 5.0, "E": 51.5})
+    lines = path.read_text().splitlines()
+    assert lines[:7] == kept and len(lines) == 8
+    table = np.loadtxt(path)
+    assert table[:, 0].tolist() == [0, 10, 20, 30, 40, 50] and table[-1, 2] == 51.5
+    # nothing past the restart point: the file is left as it was
+    before = path.read_bytes()
+    ScalarLog(path, ["step", "time", "E"], append=True, truncate_after=50).close()
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["run.scalars.dat"]  # no temporary left
+    with pytest.raises(DataFileError) as err:
+        ScalarLog(path, ["step", "\x1b"][:1] + ["other"], append=True)
+    assert "its columns are ['step', 'time', 'E'], not ['step', 'other']" in str(err.value)
+
+
+def test_external_links_and_storage_are_refused_unless_allowed(tmp_path):
+    p = make_particles(6, 1, seed=5, extras=False)
+    SnapshotWriter(tmp_path / "run", 1, ATTRS).write(p, 0, 0.0, 1.0)
+    secret = tmp_path / "secret.h5"
+    with h5py.File(secret, "w") as f:
+        f["payload"] = np.arange(6, dtype=float)
+    raw = tmp_path / "secret.raw"
+    raw.write_bytes(np.arange(6, dtype=float).tobytes())
+    step = tmp_path / "run_00000.h5part"
+    with h5py.File(step, "r+") as f:
+        del f["Step#0/u"]
+        f["Step#0/u"] = h5py.ExternalLink(str(secret), "/payload")
+    index = tmp_path / "run.h5part"
+    with pytest.raises(DataFileError) as err:
+        read_snapshot(index)  # the index's own link to the step file is followed; the one inside is not
+    assert str(err.value) == (f"{index} Step#0 (run_00000.h5part): dataset 'u' is an external link to "
+                              f"'{secret}':'/payload', refused (set input.allow_external = yes to follow "
+                              "links into other files)")
+    with pytest.raises(DataFileError, match="dataset 'u' is an external link"):
+        read_restart(step)
+    got, _ = read_snapshot(index, allow_external=True)
+    assert got.u.tolist() == list(range(6))
+    with h5py.File(step, "r+") as f:
+        del f["Step#0/u"]
+        f["Step#0/u"] = p.u
+        del f["Step#0/rho"]
+        f["Step#0"].create_dataset("rho", shape=(6,), dtype="f8", external=[(str(raw), 0, 48)])
+    assert read_restart(index, allow_external=True)[0].rho.tolist() == list(range(6))
+    with pytest.raises(DataFileError) as err:
+        read_restart(index)
+    assert str(err.value) == (f"{index} Step#0 (run_00000.h5part): dataset 'rho' stores its data in another "
+                              f"file ('{raw}'), refused (set input.allow_external = yes to read it)")
+    # an index whose link leaves its folder is refused, though the target is a good step file
+    (tmp_path / "sub").mkdir()
+    with h5py.File(tmp_path / "sub" / "run.h5part", "w") as f:
+        f["Step#0"] = h5py.ExternalLink("../run_00000.h5part", "/Step#0")
+    with pytest.raises(DataFileError, match=r"Step#0 is an external link to '\.\./run_00000\.h5part':'/Step#0', "
+                                            "not to a step file of this prefix beside the index"):
+        read_snapshot(tmp_path / "sub" / "run.h5part")
+
+
+def test_names_from_files_are_escaped_and_missing_u_is_reported(tmp_path):
+    path = tmp_path / "evil.h5part"
+    with h5py.File(path, "w") as f:
+        f.attrs["dimension"] = np.int32(1)
+        g = f.create_group("Step#0")
+        g["x"], g["m"] = np.arange(3.0), np.ones(3)
+        g.attrs["time"] = 0.5
+        g["\x1b[2Jgone\x07"] = np.zeros(3)
+    with pytest.raises(DataFileError) as err:
+        read_snapshot(path)
+    assert str(err.value) == f"{path} Step#0: dataset '\\x1b[2Jgone\\x07': not a valid field name"
+    with h5py.File(path, "r+") as f:
+        del f["Step#0"]["\x1b[2Jgone\x07"]
+    p, info = read_snapshot(path)
+    assert "u" in info.missing and not p.u.any()  # the reader does not invent u
+    assert read_restart(path)[1]["missing"] == list(info.missing)
+    with h5py.File(path, "r+") as f:
+        f["Step#0"].attrs["time"] = np.nan
+    with pytest.raises(DataFileError) as err:
+        read_restart(path)
+    assert str(err.value) == f"{path} Step#0: attribute 'time' = nan is not a finite number"
