@@ -660,6 +660,10 @@ class Run:
     """
 
     simulation_class = HydroSimulation
+    writer = None
+    last_checkpoint = None  # (step, path) of the last checkpoint this run wrote
+    _writing_checkpoint = False
+    _last_written = None  # the step of the last snapshot
 
     def __init__(self, config, config_text: str = "", *, restart=None, directory=".",
                  parallel=True, echo=print):
@@ -705,9 +709,6 @@ class Run:
         self.sim = self.simulation_class(config, particles, box=box, parallel=parallel)
         self.state = state
         self.box = box
-        self.writer = None
-        self.last_checkpoint = None  # (step, path) of the last checkpoint this run wrote
-        self._writing_checkpoint = False
 
     def _kinds(self):
         """What a checkpoint must match to continue this run bitwise."""
