@@ -39,7 +39,6 @@ import contextlib
 import errno as errno_codes
 import os
 import secrets
-import stat
 from pathlib import Path
 
 import numpy as np

@@ -93,7 +93,10 @@ class OutputLock:
     or by another ``OutputLock`` in this one -- raises
     :class:`OutputBusyError` naming the holder's pid, host and start time.
     A lock file that cannot be created (read-only folder, no permission)
-    raises :class:`~flecsph.core.io._files.OutputError`.
+    raises :class:`~flecsph.core.io._files.OutputError`.  Keep the object for
+    as long as the run writes: :meth:`release` (or the end of the ``with``
+    block, or the object's deletion) frees the prefix; the process's exit,
+    however it ends, frees it too.
     """
 
     def __init__(self, index_path):
