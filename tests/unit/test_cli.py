@@ -137,3 +137,52 @@ def test_check_refuses_what_run_would_refuse(write, capsys, text, message):
     assert main(["check", str(write(text))]) == 2
     err = capsys.readouterr().err
     assert message in err, err
+
+
+def test_every_line_of_an_error_gets_the_prefix_and_file_text_is_escaped(write, capsys, monkeypatch):
+    """A multi-line message had the prefix on its first line only; a name read from a
+    file reached the terminal raw (escape sequences)."""
+    from flecsph.core.errors import FlecsphError
+    from flecsph.drivers import cli
+
+    def bad(args):
+        raise FlecsphError("first problem\nsecond: dataset 'x\x1b[2J' \u202eevil")
+
+    monkeypatch.setattr(cli, "_load", bad)
+    assert main(["check", str(write("dimension = 1\n"))]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "flecsph: error: first problem",
+        "flecsph: error: second: dataset 'x\\x1b[2J' \\u202eevil",
+    ]
+
+
+@pytest.mark.parametrize("signame", ["SIGTERM", "SIGINT"])
+def test_a_signal_outside_a_run_stops_at_once_with_a_message(write, capsys, monkeypatch, signame):
+    """SIGTERM exited with no message; no traceback for SIGINT either."""
+    import os
+    import signal
+    import time
+
+    from flecsph.drivers import cli
+
+    def slow(args):
+        os.kill(os.getpid(), getattr(signal, signame))
+        time.sleep(5)
+        raise AssertionError("not stopped")
+
+    before = signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)
+    monkeypatch.setattr(cli, "_load", slow)
+    assert main(["check", str(write("dimension = 1\n"))]) == 128 + getattr(signal, signame)
+    assert capsys.readouterr().err == f"flecsph: interrupted by {signame}: stopped at once, no checkpoint written\n"
+    assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before  # restored
+
+
+def test_a_run_failure_names_where_the_failing_state_is(write, run_cli, tmp_path):
+    path = write("dimension = 1\ngenerator = sodtube\ngenerator.lattice_nx = 150\nboundary.periodic_x = yes\n"
+                 "output.prefix = f\ntime.final_iteration = 2\nsph.smoothing_length = 2.0\n")
+    res = run_cli("run", str(path), cwd=tmp_path)
+    assert res.returncode == 3 and "Traceback" not in res.stderr
+    first, second = res.stderr.splitlines()
+    assert first.startswith("flecsph: run failed: initial data: ")
+    assert second == "flecsph: no snapshot was written; the failing state is in f.failed.h5part"
+    assert (tmp_path / "f.failed.h5part").exists()
