@@ -116,3 +116,35 @@ def test_other_hdf5_files_are_not_claimed(tmp_path):
     assert not FlecsphDataset._is_valid(str(tmp_path / "other.h5part"))
     (tmp_path / "text.h5part").write_text("not hdf5")
     assert not FlecsphDataset._is_valid(str(tmp_path / "text.h5part"))
+
+
+def test_yt_projection_matches_flecsph_plots_column_density(tmp_path):
+    """A non-uniform 3D field: yt's ProjectionPlot and `flecsph plot --project z`
+    (both the wendland_c4 kernel, h the support radius) agree to 1%."""
+    from flecsph.core.registry import get_registry
+    from flecsph.drivers.plot import render
+
+    import flecsph
+
+    lat = fill_box([0.0] * 3, [1.0] * 3, 1.0 / 16, periodic=True, jitter=0.1, seed=5)
+    p = Particles(lat.n, 3)
+    p.x = lat.x
+    r2 = ((lat.x - 0.5) ** 2).sum(axis=1)
+    p.rho = 1.0 + 2.0 * np.exp(-r2 / 0.02)  # an overdense blob (a consistent m, rho, h set)
+    p.m = p.rho * lat.volume / lat.n
+    p.u = np.ones(lat.n)
+    width = get_registry().get("kernel", "wendland_c4")().width(3)
+    p.h = ETA * width * (p.m / p.rho) ** (1 / 3)
+    text = "".join(f"boundary.periodic_{a} = yes\n" for a in "xyz")
+    w = SnapshotWriter(tmp_path / "blob", 3, {"box_lo": lat.lo, "box_hi": lat.hi, "kernel": "wendland_c4",
+                                              "config": text})
+    w.write(p, 0, 0.0, 1e-3)
+    ds = yt.load(str(w.index_path))
+    n = 48
+    prj = yt.ProjectionPlot(ds, "z", ("gas", "density"), buff_size=(n, n))
+    theirs = np.asarray(prj.frb["gas", "density"].to("code_mass/code_length**2"))
+    ours = render(flecsph.open(w.index_path), "rho", project="z", pixels=n).data
+    assert theirs.shape == ours.shape
+    rel = np.abs(theirs / ours - 1)
+    assert rel.max() < 0.01, rel.max()  # measured 2.9e-5
+    assert ours.max() / ours.min() > 1.3  # the blob is there
