@@ -988,6 +988,8 @@ class Run:
                     next_out = (math.floor(sim.t / out.h5data_dt * (1 + 1e-12)) + 1) * out.h5data_dt
                     targets.append(next_out)
                 dt = sim.next_dt(targets)
+                if not math.isfinite(dt):
+                    raise RunFailure(f"step {sim.step}, t = {sim.t:.6g}: the time step {dt!r} is not finite")
                 if not integrate.is_finite_step(dt) or dt < 1e-14 * max(abs(final_time), 1e-300):
                     raise RunFailure(f"step {sim.step}, t = {sim.t:.6g}: time step {dt!r} below its floor")
                 sim.advance(dt)

@@ -125,3 +125,16 @@ def test_omega_not_positive_is_a_run_failure(tmp_path, simulate):
     import re
     found = {int(k) for k in re.findall(r"id (\d+)", msg)}
     assert found == named, msg
+
+
+def test_a_non_finite_time_step_is_a_run_failure(tmp_path, monkeypatch):
+    """A NaN dt compared false with every bound (t never reached final_time)."""
+    from flecsph.core.config import dump_config, load_config
+    from flecsph.drivers.hydro import HydroSimulation, Run, RunFailure
+
+    monkeypatch.setattr(HydroSimulation, "next_dt", lambda self, targets: float("nan"))
+    cfg = load_config(text=SOD, overrides=["output.screen_every=0"])
+    run = Run(cfg, dump_config(cfg), directory=tmp_path, echo=None)
+    with pytest.raises(RunFailure, match=r"^step 0, t = 0: the time step nan is not finite$"):
+        run.execute()
+    assert (tmp_path / "bad.failed.h5part").exists()
