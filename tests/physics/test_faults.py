@@ -282,3 +282,31 @@ def test_a_checkpoint_with_nan_time_is_refused_promptly(tmp_path, write):
     assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
     line, = res.stderr.splitlines()
     assert line.startswith("flecsph: error: nan.checkpoint.h5") and "time" in line, line
+
+
+def test_external_storage_in_initial_data_needs_input_allow_external(tmp_path, write):
+    """A dataset whose bytes live in another file (it copied that file into the outputs)."""
+    text = SOD.format(nx=240, prefix="x")
+    res = subprocess.run([*CLI, "generate", str(write(text, "gen.par")), "--set",
+                          "output.initial_data_prefix=start"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    with h5py.File(tmp_path / "start_00000.h5part", "r+") as f:
+        u = f["Step#0/u"][...]
+        del f["Step#0/u"]
+        u.astype("<f8").tofile(tmp_path / "raw.bin")
+        f["Step#0"].create_dataset("u", shape=u.shape, dtype="<f8", external=[("raw.bin", 0, u.nbytes)])
+    run = (f"dimension = 1\ninitial_data = start_00000.h5part\nboundary.periodic_x = yes\n"
+           "time.final_iteration = 2\noutput.prefix = ext\noutput.screen_every = 0\n")
+    par = write(run, "ext.par")
+    res = subprocess.run([*CLI, "run", par.name], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    line, = res.stderr.splitlines()
+    assert line == ("flecsph: error: start_00000.h5part Step#0: dataset 'u' stores its data in another file "
+                    "('raw.bin'), refused (set input.allow_external = yes to read it)"), line
+    assert [p.name for p in tmp_path.glob("ext*")] == ["ext.par"]  # no output of the run
+    res = subprocess.run([*CLI, "run", par.name, "--set", "input.allow_external=yes"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    particles, _ = read_snapshot(tmp_path / "ext.h5part", 0)
+    assert np.array_equal(np.sort(particles.u), np.sort(u))
