@@ -930,7 +930,7 @@ class Run:
         return Interrupted(_STOP.signum, sim.step, sim.t, self.checkpoint_path)
 
     def _steps(self):
-        from flecsph.core.io._files import OutputError
+        from flecsph.core.io._files import atomic_path, output_errors
         from flecsph.core.io.h5part import SnapshotWriter
         from flecsph.core.io.scalars import ScalarLog
 
@@ -943,10 +943,8 @@ class Run:
         self.writer = SnapshotWriter(self.snapshot_path, sim.dim, self._attrs(),
                                      separate_iterations=out.separate_iterations, start_step=start)
         if self.config_text:  # beside the output, once the run has started well
-            try:
-                self.config_path.write_text(f"# the resolved configuration of this run\n{self.config_text}")
-            except OSError as exc:
-                raise OutputError.from_os(self.config_path, exc) from None
+            with output_errors(self.config_path), atomic_path(self.config_path) as tmp:
+                tmp.write_text(f"# the resolved configuration of this run\n{self.config_text}")
         final_time = cfg.time.final_time
         final_iteration = cfg.time.final_iteration
         log = None
