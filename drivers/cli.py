@@ -77,25 +77,17 @@ def _on_signal(signum, frame):
 
 
 def _slot(name: str) -> str:
-    """Accept the slot or its plural: ``kernels`` -> ``kernel``."""
-    from flecsph.core.component import SLOTS
-    from flecsph.core.errors import UnknownComponentError
-    from flecsph.core.registry import suggest
+    """Accept the slot or its plural: ``kernels`` -> ``kernel`` (output slots too: ``formats``)."""
+    from flecsph.core.registry import Registry
 
-    for slot, plural in SLOTS.items():
-        if name in (slot, plural):
-            return slot
-    raise UnknownComponentError(
-        f"unknown slot {name!r}{suggest(name, list(SLOTS) + list(SLOTS.values()))}; "
-        f"slots: {', '.join(SLOTS)}"
-    )
+    return Registry.slot_named(name)
 
 
 def cmd_list(args) -> int:
     from flecsph.core.registry import get_registry
 
     reg = get_registry()
-    slots = [_slot(args.slot)] if args.slot else reg.slots()
+    slots = [_slot(args.slot)] if args.slot else reg.all_slots()
     rows = [(e.slot, e.name, e.summary, f"{e.plugin} ({e.distribution})")
             for s in slots for e in reg.entries(s)]
     if not rows:
@@ -150,8 +142,11 @@ def cmd_describe(args) -> int:
         return 0
     from flecsph.core.config import MULTI_SLOTS
 
-    where = f"{slot}.{cls.name}" if slot in MULTI_SLOTS else slot
-    print(f"  options (set as {where}.<option> = value):")
+    if slot == "format":  # an output format is chosen on the command line, not in a run's file
+        print(f"  options (set as flecsph export --to {cls.name} --option <option>=value):")
+    else:
+        where = f"{slot}.{cls.name}" if slot in MULTI_SLOTS else slot
+        print(f"  options (set as {where}.<option> = value):")
     rows = [(name, _type_name(info), repr(info.default), _bounds(info), info.description or "")
             for name, info in fields.items()]
     w = [max(len(r[i]) for r in rows + [("option", "type", "default", "bounds", "")]) for i in range(4)]
@@ -290,6 +285,25 @@ def cmd_bench(args) -> int:
     return run_bench(args)
 
 
+def cmd_cache(args) -> int:
+    from flecsph.core import jit
+
+    if args.action == "clear":
+        removed = jit.clear_cache()
+        print(f"removed {removed} files from {jit.cache_info()['folder']}")
+        return 0
+    info = jit.cache_info()
+    print(f"folder:  {info['folder']}")
+    print(f"build:   {info['build']} (this flecsph, numba and Python)")
+    print(f"generated loop modules: {info['generated_modules']} ({info['generated_bytes'] / 1e6:.2f} MB)")
+    if not info["builds"]:
+        print("compiled code: none yet")
+    for b in info["builds"]:
+        mark = "  <- current" if b["current"] else ""
+        print(f"compiled code {b['build']}: {b['files']} files, {b['bytes'] / 1e6:.1f} MB{mark}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="flecsph",
@@ -325,6 +339,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     _bench_arguments(p)
     p.set_defaults(func=cmd_bench)
+
+    from flecsph.drivers import export as _export
+    from flecsph.drivers import plot as _plot
+
+    _export.add_parser(sub)
+    _plot.add_parser(sub)
+
+    p = sub.add_parser("cache", help="the compiled-code cache: where it is and what it holds, or clear it")
+    p.add_argument("action", choices=("info", "clear"))
+    p.set_defaults(func=cmd_cache)
 
     for name, func, text in (("check", cmd_check, "validate a parameter file"),
                              ("run", cmd_run, "run a parameter file"),

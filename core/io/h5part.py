@@ -635,6 +635,8 @@ def _read_snapshot(f, path, step, dim, check_finite, allow_external, stack):
         layout = _check_layout(layout, where, ndim)
     else:
         layout = _flecsph_layout(g, ndim, where)
+    if "u" not in layout:  # a layout that leaves u out: the run must know u was not read
+        missing.append("u")
 
     # the datasets, checked before anything is read
     datasets: dict[str, list] = {}

@@ -142,7 +142,8 @@ class StarBinary(Generator):
             if not Path(path).is_file():
                 raise ValueError(f"wd_binary: generator.star{which}_file = {path!r}: no such file "
                                  "(relax a star first, e.g. examples/white_dwarf_relax.par)")
-            part, _info = read_snapshot(path)
+            allow = bool(getattr(getattr(config, "input", None), "allow_external", False))
+            part, _info = read_snapshot(path, allow_external=allow)
             if part.dim != 3:
                 raise ValueError(f"wd_binary: star{which}_file {path!r} is {part.dim}D, a 3D star is needed")
         else:

@@ -690,3 +690,21 @@ def test_names_from_files_are_escaped_and_missing_u_is_reported(tmp_path):
     with pytest.raises(DataFileError) as err:
         read_restart(path)
     assert str(err.value) == f"{path} Step#0: attribute 'time' = nan is not a finite number"
+
+
+def test_a_layout_that_leaves_out_u_reports_u_missing(tmp_path):
+    """A file whose flecsph_layout names no u (and has no u dataset) must not read
+    as u = 0 silently: the driver refuses missing u unless the EOS is barotropic."""
+    import json
+
+    from flecsph.core.io.h5part import LAYOUT_ATTR
+
+    path = tmp_path / "nou.h5part"
+    with h5py.File(path, "w") as f:
+        f.attrs["dimension"] = np.int32(1)
+        g = f.create_group("Step#0")
+        g["x"], g["m"], g["y"], g["z"] = np.arange(3.0), np.ones(3), np.zeros(3), np.zeros(3)
+        g.attrs["time"] = 0.0
+        g.attrs[LAYOUT_ATTR] = json.dumps({"x": ["x"], "m": "m"})
+    p, info = read_snapshot(path)
+    assert "u" in info.missing and not p.u.any()
