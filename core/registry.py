@@ -6,7 +6,11 @@ Every plugin, built-in or third-party, is an entry point in the group
 registration hooks with a ``register`` callback, and keeps, per slot, the
 kinds with the plugin and distribution that provide them.
 
-- A duplicate kind in one slot is a :class:`RegistryError` naming both providers.
+- A duplicate kind in one slot is a :class:`RegistryError` naming both providers
+  (:meth:`Registry.add_plugin`).  Loading the installed entry points, a
+  third-party plugin that duplicates a kind or registers a bad class is skipped
+  whole with a :class:`PluginWarning` naming it and both providers, so a broken
+  package never blocks ``flecsph list`` or a run of the other components.
 - A third-party plugin that fails to import (or whose hook raises) is a
   warning naming it; the other plugins keep working.  A failing *built-in*
   plugin is a bug and raises.
@@ -88,10 +92,15 @@ class Registry:
 
     # -- loading ---------------------------------------------------------
     def load_entry_points(self, group: str = PROJECT) -> "Registry":
-        for ep in sorted(metadata.entry_points(group=group), key=lambda e: e.name):
+        def is_builtin(ep):
+            return ep.dist is not None and ep.dist.metadata["Name"] == BUILTIN_DISTRIBUTION
+
+        # the built-ins first, so a third-party duplicate of a built-in kind is the one skipped
+        eps = sorted(metadata.entry_points(group=group), key=lambda e: (not is_builtin(e), e.name))
+        for ep in eps:
             dist = ep.dist
             dist_name = f"{dist.metadata['Name']} {dist.version}" if dist else "unknown"
-            builtin = dist is not None and dist.metadata["Name"] == BUILTIN_DISTRIBUTION
+            builtin = is_builtin(ep)
             try:
                 plugin = ep.load()
             except Exception as exc:  # noqa: BLE001 - any import failure of a plugin
@@ -104,8 +113,31 @@ class Registry:
                     stacklevel=2,
                 )
                 continue
-            self.add_plugin(plugin, ep.name, dist_name, builtin=builtin)
+            if builtin:
+                self.add_plugin(plugin, ep.name, dist_name, builtin=True)
+                continue
+            try:
+                self.add_plugin(plugin, ep.name, dist_name)
+            except RegistryError as exc:
+                # a third-party package that duplicates a kind (or registers a bad
+                # class) is skipped whole, with a warning naming it: it must never
+                # block `flecsph list` or a run of the other components
+                self._remove_plugin(ep.name)
+                warnings.warn(
+                    f"flecsph plugin {ep.name!r} ({ep.value}, from {dist_name}) is skipped: {exc}",
+                    PluginWarning,
+                    stacklevel=2,
+                )
         return self
+
+    def _remove_plugin(self, name: str) -> None:
+        """Undo a partial :meth:`add_plugin` of ``name`` (its kinds and its hooks)."""
+        for entries in self._entries.values():
+            for kind in [k for k, e in entries.items() if e.plugin == name]:
+                del entries[kind]
+        if self.pm.get_plugin(name) is not None:
+            self.pm.unregister(name=name)
+        self._dists.pop(name, None)
 
     def add_plugin(self, plugin, name: str, distribution: str = "local", builtin: bool = False):
         """Register a plugin object (a module with hook implementations)."""
