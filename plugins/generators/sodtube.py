@@ -215,16 +215,157 @@ class SodTube(Generator):
                     f"{math.ceil(nx * 2.2 * hmax / w)}")
 
     def exact(self, config, x, t):
-        """The Riemann problem at ``x = +L/6``, compared on ``x >= 0``.
+        """Both interfaces' Riemann problems, superposed while their waves do not meet.
 
-        The waves of the interface at ``+L/6`` stay in ``0 <= x < L/2`` up to
-        the standard end times of every test, and those of its mirror
-        image at ``-L/6`` in ``x < 0``.
+        The tube holds two Riemann problems: state 1 | state 2 at ``x = +L/6`` and
+        state 2 | state 1 at ``x = -L/6``.  Until a wave of one reaches a wave of the
+        other, the exact solution is each problem's own solution on its side, and the
+        undisturbed states elsewhere; with ``boundary.periodic_x`` the outer thirds
+        join across the box ends (the particles are wrapped there, so a wave that
+        leaves at one end is sampled at the other).  The returned mask is True where
+        that solution is valid (the comparison window):
+
+        - the whole tube while no waves meet (every test up to its standard end time
+          at the default ``box_length = 3``; test 5's rarefaction head from ``-L/6``
+          reaches ``x = +0.55`` at ``t = 0.035``, which this reference includes);
+        - where two waves have met at time ``t_m`` at ``x_m``, the interval
+          ``x_m +- S (t - t_m)`` is left out, with ``S`` twice the largest signal
+          speed ``|v| + c`` of every state of both problems (a conservative bound
+          of what the interaction can have reached);
+        - without periodic x, the ends are free surfaces: the particles within
+          the undisturbed outer state's signal speed ``(|v2| + c2) t`` of an end
+          are left out (their expansion into vacuum is not in the reference).
         """
-        from flecsph.analytic.norms import riemann_at
-
         gamma = config.component("eos").params.gamma
-        left, right, _ = self.states()
-        solution = riemann_at(x, t, left, right, gamma, x0=self.params.box_length / 6.0, axis=0)
-        return solution, x[:, 0] >= 0.0
+        state1, state2, _ = self.states()
+        if getattr(self, "box", None) is None:
+            self.generate(config)
+        lo, hi = float(self.box[0][0]), float(self.box[1][0])
+        length = hi - lo
+        xr, xl = self.params.box_length / 6.0, -self.params.box_length / 6.0
+        pos = np.asarray(x, dtype=np.float64)
+        coord = pos if pos.ndim == 1 else pos[:, 0]
+        t = float(t)
+        right = _Problem(state1, state2, gamma, xr, t)  # centre | outside
+        left = _Problem(state2, state1, gamma, xl, t)  # outside | centre
+        periodic = bool(getattr(config.boundary, "periodic_x", False))
+        out = {f: np.empty_like(coord) for f in ("rho", "v", "P")}
+        sol_r = right.sample(coord)
+        sol_l = left.sample(coord)
+        # in the centre, split between the two fans; outside, each side's own problem
+        split = 0.5 * (left.right_head + right.left_head)
+        use_right = coord >= split
+        for f in out:
+            out[f][:] = np.where(use_right, sol_r[f], sol_l[f])
+        if periodic:
+            # a fan that crossed a box end: sample it at the wrapped position
+            wrap_l = use_right & (coord - length >= left.left_head) & (coord > right.right_head)
+            wrap_r = ~use_right & (coord + length <= right.right_head) & (coord < left.left_head)
+            if wrap_l.any():
+                s = left.sample(coord[wrap_l] - length)
+                for f in out:
+                    out[f][wrap_l] = s[f]
+            if wrap_r.any():
+                s = right.sample(coord[wrap_r] + length)
+                for f in out:
+                    out[f][wrap_r] = s[f]
+        valid = np.ones(coord.shape, dtype=bool)
+        images = ((left, 0.0), (right, 0.0)) + (((left, length), (right, -length)) if periodic else ())
+        for problem, shift in images:
+            if not problem.solved:  # a vacuum forms: its fan is not in the reference
+                valid &= ~((coord - shift >= problem.left_head) & (coord - shift <= problem.right_head))
+        speed = 2.0 * self._signal_speed(state1, state2, gamma)
+        s_lr = left.right_head - xl  # displacements by time t; speeds times t
+        s_ll = left.left_head - xl
+        s_rl = right.left_head - xr
+        s_rr = right.right_head - xr
+        # the centre: the left problem's right-moving head against the right one's left head
+        self._exclude_meeting(valid, coord, t, xl, s_lr, xr, s_rl, speed)
+        if periodic:
+            # the outside, across the box ends
+            self._exclude_meeting(valid, coord, t, xr, s_rr, xl + length, s_ll, speed, length=length)
+        else:
+            # free ends: their expansion into vacuum starts at once, at the outer
+            # state's signal speed
+            c2 = abs(state2[1]) + math.sqrt(gamma * state2[2] / state2[0])
+            valid &= (coord > lo + c2 * t) & (coord < hi - c2 * t)
+            self._exclude_meeting(valid, coord, t, lo, c2 * t, xl, s_ll, speed)
+            self._exclude_meeting(valid, coord, t, xr, s_rr, hi, -c2 * t, speed)
+        u = out["P"] / ((gamma - 1.0) * out["rho"])
+        solution = {"rho": out["rho"], "P": out["P"], "u": u}
+        if pos.ndim == 1:
+            solution["v"] = out["v"]
+        else:
+            vel = np.zeros_like(pos)
+            vel[:, 0] = out["v"]
+            solution["v"] = vel
+        return solution, valid
 
+    @staticmethod
+    def _signal_speed(state1, state2, gamma) -> float:
+        """The largest ``|v| + c`` over both outer states and both star states."""
+        from flecsph.analytic import riemann as _riemann
+
+        best = 0.0
+        for a, b in ((state1, state2), (state2, state1)):
+            for rho, v, p in (a, b):
+                best = max(best, abs(v) + math.sqrt(gamma * p / rho))
+            try:
+                p_star, v_star = _riemann.star_state(a, b, gamma)
+            except ValueError:  # a vacuum: no star state (its fan is left out anyway)
+                continue
+            # the star states: the densest side's sound speed is the lower; take the larger
+            for rho, _v, p in (a, b):
+                rho_star = rho * (p_star / p) ** (1.0 / gamma)  # isentropic estimate
+                best = max(best, abs(v_star) + math.sqrt(gamma * p_star / rho_star))
+        return best
+
+    @staticmethod
+    def _exclude_meeting(valid, coord, t, x_a, d_a, x_b, d_b, speed, length=None):
+        """A wave from ``x_a`` moved by ``d_a`` and one from ``x_b > x_a`` by ``d_b`` in
+        time ``t`` (constant speeds): where they have met, at ``t_m`` and ``x_m``, leave
+        out ``x_m +- speed (t - t_m)`` (periodic in ``length`` when given)."""
+        closing = d_a - d_b
+        if t <= 0 or closing <= 0:
+            return
+        t_meet = t * (x_b - x_a) / closing
+        if t_meet >= t:
+            return
+        x_meet = x_a + d_a * t_meet / t
+        reach = speed * (t - t_meet)
+        if length is None:
+            valid &= np.abs(coord - x_meet) > reach
+        else:
+            dist = np.abs((coord - x_meet + 0.5 * length) % length - 0.5 * length)
+            valid &= dist > reach
+
+
+class _Problem:
+    """One interface's Riemann problem at time t; a vacuum-forming one (test 6's
+    mirror: the states move apart faster than sound can follow) is not solved:
+    its fan is bounded by ``v_L - c_L`` and ``v_R + c_R`` and sampled as the
+    undisturbed states (the caller leaves the fan out of the comparison)."""
+
+    def __init__(self, left, right, gamma, x0, t):
+        from flecsph.analytic import riemann as _riemann
+
+        self.left, self.right, self.gamma, self.x0, self.t = left, right, gamma, x0, t
+        try:
+            waves = _riemann.wave_positions(t, left, right, gamma, x0=x0)
+        except ValueError:
+            self.solved = False
+            c_l = math.sqrt(gamma * left[2] / left[0])
+            c_r = math.sqrt(gamma * right[2] / right[0])
+            self.left_head = x0 + t * (left[1] - c_l)
+            self.right_head = x0 + t * (right[1] + c_r)
+        else:
+            self.solved = True
+            self.left_head, self.right_head = waves.left_head, waves.right_head
+
+    def sample(self, coord):
+        from flecsph.analytic import riemann as _riemann
+
+        if self.solved:
+            return _riemann.sample(coord, self.t, self.left, self.right, self.gamma, x0=self.x0)
+        side = coord <= self.x0
+        return {k: np.where(side, self.left[i], self.right[i]) for i, k in enumerate(("rho", "v", "P"))}

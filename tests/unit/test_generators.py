@@ -624,3 +624,96 @@ def test_the_estimate_is_refused_before_anything_is_allocated():
                                           r"more than the 2\.15e\+09 \(2\^31\) a run can hold"):
         config("dimension = 3\ngenerator = sedov\ngenerator.lattice_nx = 100000\n")
     assert time.monotonic() - start < 1.0
+
+
+# ---------------------------------------------------------------------------
+# the sodtube reference: both interfaces' Riemann problems (issue 13)
+
+from flecsph.analytic import riemann as _riemann  # noqa: E402
+
+
+def _sod(test, box_length=3.0, periodic="yes", nx=600):
+    return generate(f"dimension = 1\ngenerator = sodtube\ngenerator.sodtest_num = {test}\n"
+                    f"generator.lattice_nx = {nx}\ngenerator.box_length = {box_length}\n"
+                    f"boundary.periodic_x = {periodic}\n")
+
+
+@pytest.mark.parametrize("test", [1, 2, 3, 4, 5, 6])
+def test_sodtube_reference_at_t0_is_the_initial_data_everywhere(test):
+    cfg, gen, p = _sod(test)
+    exact, mask = gen.exact(cfg, p.x, 0.0)
+    assert mask.all()
+    assert np.array_equal(exact["rho"], p.rho) and np.array_equal(exact["P"], p.P)
+    assert np.array_equal(exact["v"][:, 0], p.v[:, 0])
+
+
+def test_sodtube_reference_mirror_interface_is_the_reflection_for_sod():
+    """Test 1 has no velocities: the solution is even in x (v odd) on the whole tube."""
+    cfg, gen, p = _sod(1)
+    x = np.linspace(0.0001234, 1.45, 1451)
+    right, mask_r = gen.exact(cfg, x, 0.2)
+    left, mask_l = gen.exact(cfg, -x, 0.2)
+    assert mask_r.all() and mask_l.all()
+    np.testing.assert_allclose(left["rho"], right["rho"], rtol=1e-12)
+    np.testing.assert_allclose(left["v"], -right["v"], rtol=1e-12, atol=1e-15)
+    assert right["rho"].min() == 0.125 and right["rho"].max() == 1.0
+
+
+def test_sodtube_test5_reference_holds_the_mirror_rarefaction_on_the_right_half():
+    """Toro 5 at t = 0.035, L = 3: the mirror interface's rarefaction head (speed
+    v1 + c1 = 29.97) is at -0.5 + 1.049 = 0.549; the old reference put state 1
+    there.  The reference now is the mirror problem's solution on 0 < x < 0.52
+    (the right problem's left shock, speed 0.7896, is at 0.5276), and both meet at
+    t_m = 1 / (29.968 - 0.790) = 0.03427: x_m +- 2 S (t - t_m) is left out."""
+    cfg, gen, p = _sod(5)
+    state1, state2, _ = gen.states()
+    t = 0.035
+    x = np.linspace(-1.49, 1.49, 5961)
+    exact, mask = gen.exact(cfg, x, t)
+    mirror = _riemann.sample(x, t, state2, state1, 1.4, x0=-0.5)
+    inside = (x > 0.0) & (x < 0.45)
+    assert np.array_equal(exact["rho"][inside], mirror["rho"][inside])
+    head = -0.5 + t * (state1[1] + math.sqrt(1.4 * state1[2] / state1[0]))
+    assert head == pytest.approx(0.549, abs=1e-3)
+    behind = (x > 0.05) & (x < head - 0.05)
+    assert (np.abs(exact["rho"][behind] - state1[0]) > 1e-3).all()  # not state 1
+    t_m = 1.0 / (29.96839952883667 - 0.789593919264437)
+    x_m = -0.5 + 29.96839952883667 * t_m
+    gone = ~mask
+    assert gone.any() and x[gone].min() > x_m - 1.0 and x[gone].max() < x_m + 1.0
+    assert not mask[np.argmin(np.abs(x - x_m))]
+    # the right problem is the reference beyond the meeting region
+    right = x > 0.6
+    sol_r = _riemann.sample(x, t, state1, state2, 1.4, x0=0.5)
+    assert np.array_equal(exact["rho"][right], sol_r["rho"][right])
+
+
+def test_sodtube_test5_short_tube_restricts_the_window():
+    """box_length = 2 (FleCSPH's integration test): the fans meet at t_m = 0.667 / 29.18
+    = 0.0229; by t = 0.035 the window is restricted and every valid point is one of
+    the two problems' undisturbed or unmet parts."""
+    cfg, gen, p = _sod(5, box_length=2.0)
+    exact, mask = gen.exact(cfg, p.x, 0.035)
+    assert 0.1 < mask.mean() < 0.5
+    assert not mask[np.abs(p.x[:, 0] - 0.3) < 0.05].any()
+
+
+def test_sodtube_test6_vacuum_mirror_is_left_out():
+    """Test 6's mirror (1, -1 | 1, 1) opens a vacuum, which the exact solver does
+    not represent: its fan, between v2 - c2 and v1 + c1, is left out of the window."""
+    cfg, gen, p = _sod(6)
+    t = 0.5
+    exact, mask = gen.exact(cfg, p.x, t)
+    c = math.sqrt(1.4e-6)
+    x = p.x[:, 0]
+    fan = (x >= -0.5 + t * (-1 - c)) & (x <= -0.5 + t * (1 + c))
+    assert fan.any() and not mask[fan].any() and mask[~fan].all()
+
+
+def test_sodtube_free_ends_are_left_out_without_periodic_x():
+    cfg, gen, p = _sod(1, periodic="no")
+    exact, mask = gen.exact(cfg, p.x, 0.2)
+    lo, hi = gen.box[0][0], gen.box[1][0]
+    reach = 0.2 * math.sqrt(1.4 * 0.1 / 0.125)
+    x = p.x[:, 0]
+    assert np.array_equal(mask, (x > lo + reach) & (x < hi - reach))
