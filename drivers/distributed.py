@@ -1,0 +1,313 @@
+"""The hydro driver on several MPI ranks (issue 12, second layer).
+
+:class:`DistributedHydroSimulation` is :class:`~flecsph.drivers.hydro.HydroSimulation`
+with the particles spread over the ranks of a communicator
+(``core/comm.py``): each rank owns the particles of one range of the
+space-filling curve (``core/domain.py``), re-decomposed before every step and
+balanced by the neighbour counts of the last evaluation, and one evaluation of
+the derivatives is
+
+1. a halo plan for the search radius ``h (1 + margin)`` of every owned
+   particle: each rank receives the other ranks' particles within
+   ``max(h_a, h_b)`` of its own (periodic axes by minimum image);
+2. one tree and one neighbour search over owned and halo particles together,
+   and the density (with the h iteration) of all of them: the owned rows are
+   right (their neighbourhoods are complete), the halo rows are discarded;
+   when an owned h wants to grow past its search radius on any rank, every
+   rank searches again with a wider margin (the same retries as one rank);
+3. the EOS of the owned particles, then one exchange of h, rho, Omega, P, c,
+   u and v to the halos through the same plan (and alpha after the viscosity
+   switch), then the forces; the owned rows' accelerations and rates are kept.
+
+Every reduction (the time step, the scalar log, the collapse floor of h) is
+over all ranks, so all ranks take the same steps.  The physics code (the
+loops of ``core/sph.py``, the plugins) is the serial one and never sees the
+communicator.
+
+Results equal the serial run to round-off, not bitwise: a particle's
+neighbours are summed in the order of its rank's tree, which depends on which
+particles share the rank (measured in ``tests/mpi/``).
+
+Not here yet (issue 12): self-gravity across ranks (the locally essential
+tree), parallel snapshots and checkpoints, the ``flecsph run`` integration.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flecsph.core import integrate
+from flecsph.core.comm import world
+from flecsph.core.domain import HaloPlan, decompose, migrate, owners
+from flecsph.core.keys import compute_keys
+from flecsph.core.particles import Particles
+from flecsph.core.traversal import neighbour_lists
+from flecsph.core.tree import build_tree
+from flecsph.drivers.hydro import SEARCH_MARGIN, H_COLLAPSE, HydroSimulation, RunFailure, _Timer
+
+__all__ = ["DistributedHydroSimulation", "share_of", "gather_by_id"]
+
+#: per-particle arrays of the simulation object (beside the particle fields) that
+#: travel with a particle when it changes rank
+_SIM_ARRAYS = ("omega", "vsig", "dudt", "h_iterations", "divv", "_v_eval")
+
+KEY_END = 2**64 - 1
+
+
+def share_of(particles: Particles, rank: int, size: int) -> Particles:
+    """Rank ``rank``'s starting share of a whole particle set (every size-th particle);
+    the first decomposition moves them where they belong."""
+    idx = np.arange(rank, particles.n, size)
+    out = Particles(idx.size, particles.dim)
+    out._fields = {name: np.ascontiguousarray(arr[idx]) for name, arr in particles.fields.items()}
+    return out
+
+
+def gather_by_id(comm, arrays: dict) -> dict | None:
+    """Every rank's ``arrays`` (one row per owned particle, ``"id"`` among them)
+    on rank 0, ordered by id; None on the other ranks."""
+    parts = comm.allgather(arrays) if comm.size > 1 else [arrays]
+    if comm.rank != 0:
+        return None
+    merged = {k: np.concatenate([p[k] for p in parts]) for k in arrays}
+    order = np.argsort(merged["id"], kind="stable")
+    return {k: v[order] for k, v in merged.items()}
+
+
+class DistributedHydroSimulation(HydroSimulation):
+    """The hydro driver over the ranks of ``comm`` (``core.comm.world()`` by default).
+
+    ``particles`` is this rank's share, any share: the first decomposition
+    (in :meth:`initialise`) moves every particle to the rank that owns it.
+    """
+
+    def __init__(self, config, particles: Particles, box=None, parallel: bool = True, comm=None):
+        self.comm = comm if comm is not None else world()
+        super().__init__(config, particles, box=box, parallel=parallel)
+        self.work = None  # neighbour counts of the last evaluation: the decomposition's weights
+        self.halo_sent = 0
+        self.halo_received = 0
+
+    # -- decomposition -------------------------------------------------------
+    def _key_box(self):
+        if any(self.periodic) and self.box_lo is not None:
+            lo, hi = self.box_lo, self.box_hi
+        else:
+            x = self.p.x
+            lo = x.min(axis=0) if self.p.n else np.full(self.dim, np.inf)
+            hi = x.max(axis=0) if self.p.n else np.full(self.dim, -np.inf)
+            lo = self.comm.allreduce(lo, "min")
+            hi = self.comm.allreduce(hi, "max")
+        extent = float(np.max(hi - lo))
+        extent = extent * (1 + 1e-9) if extent > 0 else 1.0
+        return lo, extent
+
+    def decompose(self):
+        """Give every particle to the rank owning its stretch of the curve, in curve order."""
+        p = self.p
+        lo, extent = self._key_box()
+        keys = compute_keys(p.x, lo, extent, self.config.tree.curve)
+        weights = self.work if self.work is not None and len(self.work) == p.n else None
+        split = decompose(keys, weights, self.comm, KEY_END)
+        fields = dict(p.fields)
+        for name in _SIM_ARRAYS:
+            if hasattr(self, name) and getattr(self, name) is not None:
+                fields["__sim_" + name] = getattr(self, name)
+        if self.work is not None and len(self.work) == p.n:
+            fields["__work"] = self.work
+        fields["__key"] = keys
+        out = migrate(fields, owners(keys, split), self.comm)
+        order = np.lexsort((out["id"], out.pop("__key")))  # curve order, ties by id
+        work = out.pop("__work", None)
+        new = Particles(order.size, self.dim)
+        sim = {}
+        for name, arr in out.items():
+            arr = np.ascontiguousarray(arr[order])
+            if name.startswith("__sim_"):
+                sim[name[6:]] = arr
+            else:
+                new._fields[name] = arr
+        self.p = new
+        for name, arr in sim.items():
+            setattr(self, name, arr)
+        self.work = work[order] if work is not None else None
+        if self.energy == "total":
+            self.e = self.p.fields["e"]
+        n = self.p.n
+        if self.switch:
+            self.curl = np.zeros(n)
+            self.div_new = np.zeros(n)
+        else:
+            self._ones = np.ones(n)
+
+    # -- global reductions -----------------------------------------------------
+    def next_dt(self, targets):
+        cfg = self.config.time
+        if cfg.adaptive:
+            local = integrate.courant_timestep(self.p.h, self.vsig, self.p.a, cfg.cfl_factor,
+                                               width=self.kernel.width(self.dim))
+            dt = float(self.comm.allreduce(local, "min"))
+            if self.step == cfg.initial_iteration:
+                dt = min(dt, cfg.initial_dt)
+        else:
+            dt = cfg.initial_dt
+        return integrate.clip_to_times(self.t, dt, targets)
+
+    def scalar_quantities(self):
+        from flecsph.core.io.scalars import conserved_quantities
+
+        local = conserved_quantities(self.p)
+        names = list(local)
+        total = self.comm.allreduce(np.array([local[k] for k in names]), "sum")
+        out = {k: float(v) for k, v in zip(names, total)}
+        out["E_tot"] = out["E_kin"] + out["E_int"]
+        return out
+
+    def check(self, stage=None):
+        if self.h_floor is None:  # the collapse floor from the smallest h of all ranks
+            hmin = float(np.min(self.p.h)) if self.p.n else np.inf
+            hmin = float(self.comm.allreduce(hmin, "min"))
+            self.h_floor = H_COLLAPSE * hmin if np.isfinite(hmin) else 0.0
+        super().check(stage)
+
+    # -- the step ------------------------------------------------------------
+    def initialise(self):
+        self.decompose()
+        super().initialise()
+
+    def advance(self, dt):
+        with _Timer(self.phases, "decompose"):
+            self.decompose()
+        super().advance(dt)
+
+    def _combined(self, plan, *owned):
+        """Owned rows followed by their halo copies, for each array."""
+        return [np.concatenate([a, plan.exchange(a)]) for a in owned]
+
+    def derivatives(self, v, u):
+        p = self.p
+        cfg = self.config
+        comm = self.comm
+        n = p.n
+        variable_h = cfg.sph.variable_h and cfg.sph.smoothing_length is None
+        h0 = p.h.copy()
+        periodic = list(self.periodic)
+        box = (self.box_lo, self.box_hi) if any(self.periodic) else None
+        for attempt in range(6):
+            margin = SEARCH_MARGIN * (2 ** attempt) if variable_h and self.grad_h else 0.0
+            hsearch = h0 * (1.0 + margin)
+            with _Timer(self.phases, "halo exchange"):
+                plan = HaloPlan.build(p.x, hsearch, comm, box=box, periodic=periodic)
+                x_all, m_all, h_all, hs_all, ids = self._combined(plan, p.x, p.m, h0, hsearch, p.id)
+            with _Timer(self.phases, "tree"):
+                try:
+                    tree = build_tree(x_all, m_all, hs_all, bucket_size=cfg.tree.bucket_size,
+                                      curve=cfg.tree.curve, box=box, periodic=self.periodic)
+                except ValueError as exc:
+                    raise self._core_failure(exc, ids) from None
+                order = tree.order
+                if attempt == 0:
+                    self._check_coincident_ids(tree, ids)
+            with _Timer(self.phases, "neighbours"):
+                try:
+                    off, nbr = neighbour_lists(tree, ncrit=cfg.tree.ncrit, numbering="tree")
+                except ValueError as exc:
+                    raise self._core_failure(exc, ids) from None
+            xs = np.ascontiguousarray(x_all[order])
+            ms = m_all[order]
+            hs = h_all[order]
+            hss = hs_all[order]
+            own = np.flatnonzero(order < n)  # sorted rows of the owned particles
+            rho_s = np.zeros(order.size)
+            omega_s = np.ones(order.size)
+            iters_s = np.zeros(order.size, dtype=np.int64)
+            with _Timer(self.phases, "density"), self._arithmetic("the density pass"):
+                if self.grad_h:
+                    maxit = self.formulation.params.h_iterations if variable_h else 0
+                    self.loops.density_gather(xs, ms, hs, hss, off, nbr, self.box_len, self.etac,
+                                              self.formulation.params.h_tolerance, maxit,
+                                              rho_s, omega_s, iters_s)
+                else:
+                    self.loops.density_symmetric(xs, ms, hs, off, nbr, self.box_len, rho_s)
+            grew = bool(variable_h and self.grad_h and np.any(hs[own] >= hss[own] * (1 - 1e-12)))
+            if comm.allreduce(1 if grew else 0, "max"):
+                continue  # an owned h outgrew its search radius somewhere: every rank again
+            break
+        else:
+            raise RunFailure(f"{self._where()}: a smoothing length kept growing past the neighbour "
+                             "search radius: h diverging")
+        inv = np.empty(n, dtype=np.int64)
+        inv[order[own]] = own  # owned index -> its sorted row
+        p.h = hs[inv]
+        p.rho = rho_s[inv]
+        self.omega = omega_s[inv]
+        self.h_iterations = iters_s[inv]
+        self.work = np.diff(off)[inv].astype(np.float64)  # neighbours per owned particle
+        self.neighbours = (off, nbr)
+        self.tree = tree
+        self._check_density()
+        with _Timer(self.phases, "eos"), self._arithmetic("the equation of state"):
+            if self.barotropic:
+                u = self.eos.internal_energy_array(p.rho)
+            self.loops.eos_update(p.rho, u, p.P, p.c)
+        # density-derived fields to the halos, one exchange through the same plan
+        with _Timer(self.phases, "halo exchange"):
+            dim = self.dim
+            packed = np.column_stack([p.h, p.rho, self.omega, p.P, p.c, u, v])
+            halo = plan.exchange(packed)
+            both = np.concatenate([packed, halo])[order]
+            hs, rho_s, omega_s, P_s, c_s, u_s = (np.ascontiguousarray(both[:, k]) for k in range(6))
+            v_s = np.ascontiguousarray(both[:, 6:6 + dim])
+            self.halo_sent = plan.sent
+            self.halo_received = plan.received
+        if self.switch:
+            with _Timer(self.phases, "viscosity switch"), self._arithmetic("the viscosity switch"):
+                div_s = np.zeros(order.size)
+                curl_s = np.zeros(order.size)
+                self.loops.velocity_gradients(xs, v_s, ms, hs, rho_s, omega_s, off, nbr,
+                                              self.box_len, div_s, curl_s)
+                self.div_new = div_s[inv]
+                self.curl = curl_s[inv]
+                dt = self._dt_current if self._stepping else 0.0
+                ddiv = (self.div_new - p.div_v) / dt if dt > 0 else np.zeros(n)
+                length = p.h / self.kernel.width(self.dim)
+                vsig = np.maximum(self.vsig, p.c)
+                self.loops.update_alpha(p.alpha, self.div_new, ddiv, self.curl, length, p.c, vsig, dt)
+                p.div_v[:] = self.div_new
+            alpha_s = np.concatenate([p.alpha, plan.exchange(p.alpha)])[order]
+        else:
+            alpha_s = np.ones(order.size)
+        acc_s = np.zeros((order.size, self.dim))
+        dudt_s = np.zeros(order.size)
+        vsig_s = np.zeros(order.size)
+        divv_s = np.zeros(order.size)
+        with _Timer(self.phases, "forces"), self._arithmetic("the force pass"):
+            self.loops.forces(xs, v_s, u_s, ms, hs, rho_s, P_s, c_s, omega_s, alpha_s, off, nbr,
+                              self.box_len, acc_s, dudt_s, vsig_s, divv_s)
+        p.a = acc_s[inv]
+        self.dudt = dudt_s[inv]
+        self.vsig = vsig_s[inv]
+        self.divv = divv_s[inv]
+        self.body_forces(v)
+        if self.forces:
+            with _Timer(self.phases, "external"):
+                from flecsph.core.forces import add_external
+                if self.energy == "total":
+                    a_ext = np.zeros_like(p.a)
+                    add_external(self.forces, p.x, v, self.t, a_ext, self.dim)
+                    self.add_body_acceleration(v, a_ext)
+                else:
+                    add_external(self.forces, p.x, v, self.t, p.a, self.dim)
+        return v, u
+
+    def _check_coincident_ids(self, tree, ids):
+        from flecsph.drivers.hydro import coincident_pairs
+
+        pairs = coincident_pairs(tree.keys, tree.pos)
+        if not pairs:
+            return
+        i, j = pairs[0]
+        a, b = sorted((int(ids[tree.order[i]]), int(ids[tree.order[j]])))
+        raise RunFailure(f"{self._where()}: particles id {a} and id {b} are at one position "
+                         f"x = {np.asarray(tree.pos[i]).tolist()}: coincident particles (SPH cannot "
+                         "part them; move one in the initial data)")
