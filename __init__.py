@@ -3,6 +3,9 @@
 A Python framework in the design of FleCSPH (Loiseau et al., SoftwareX 2020).
 The public API is small on purpose:
 
+- :class:`flecsph.Simulation` -- a run to build, step, look at and change from
+  Python (:mod:`flecsph.api`: ``Simulation.from_file(path)``, ``.from_dict({...})``,
+  ``.step()``, ``.run(until=...)``, ``.particles``, ``.on_step(f)``);
 - :func:`flecsph.open` -- one snapshot of an H5part file as a
   :class:`~flecsph.core.io.snapshot.Snapshot` (fields as numpy arrays, time,
   box, kernel, ``.to_pandas()``, ``.to_sarracen()``);
@@ -18,7 +21,7 @@ names above load their modules on first use.
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "open", "Snapshot"]
+__all__ = ["__version__", "open", "Snapshot", "Simulation"]
 
 
 def open(path, step: int = -1):  # noqa: A001 - the verb users expect (h5py.File, yt.load)
@@ -34,4 +37,8 @@ def __getattr__(name):
         from flecsph.core.io.snapshot import Snapshot
 
         return Snapshot
+    if name == "Simulation":
+        from flecsph.api import Simulation
+
+        return Simulation
     raise AttributeError(f"module 'flecsph' has no attribute {name!r}")

@@ -2,9 +2,13 @@
 
     flecsph list [SLOT]            installed components, with their providers
     flecsph describe SLOT KIND     options of one component (types, defaults, bounds)
+    flecsph describe SECTION       options of a core section (time, output, input, sph, tree,
+                                   boundary, gravity)
     flecsph schema                 JSON schema of a whole parameter file
     flecsph check FILE [--set K=V] validate a parameter file, print the resolved configuration
-    flecsph run FILE [--set K=V]   validate and run
+    flecsph run FILE [--set K=V]   validate and run (--threads N, --quiet, --out DIR); the
+                                   last lines: wall time, particle-steps/s, conservation
+                                   drifts, the files written
     flecsph bench [--quick]        run time against error over a suite of scenes
 
 Errors in the user's input are printed as one message naming the file, line
@@ -101,9 +105,22 @@ def cmd_list(args) -> int:
 
 
 def _type_name(info) -> str:
-    ann = info.annotation
-    text = getattr(ann, "__name__", None) or str(ann)
-    return text.replace("typing.", "").replace("NoneType", "None")
+    """``float``, ``float or None``, ``morton|hilbert`` (a Literal's choices)."""
+    import typing
+
+    def name(ann):
+        origin = typing.get_origin(ann)
+        args = typing.get_args(ann)
+        if origin is typing.Literal:
+            return "|".join(str(a) for a in args)
+        if origin is typing.Union or str(origin) == "<class 'types.UnionType'>":
+            inner = [name(a) for a in args if a is not type(None)]
+            return " or ".join(inner) + (" or None" if type(None) in args else "")
+        if origin is not None:
+            return str(ann).replace("typing.", "")
+        return getattr(ann, "__name__", None) or str(ann)
+
+    return name(info.annotation).replace("NoneType", "None")
 
 
 def _bounds(info) -> str:
@@ -117,10 +134,55 @@ def _bounds(info) -> str:
     return ", ".join(out) or "-"
 
 
+def _describe_section(name, cls) -> int:
+    """The options of a core section (``time``, ``output``, ...) from its pydantic model."""
+    import inspect
+
+    print(f"section {name}: {inspect.cleandoc(cls.__doc__ or '').splitlines()[0] if cls.__doc__ else ''}")
+    print(f"  options (set as {name}.<option> = value):")
+    rows = [(f"{name}.{key}", _type_name(info), _default_text(info), _bounds(info), info.description or "")
+            for key, info in cls.model_fields.items()]
+    _table(rows)
+    return 0
+
+
+def _default_text(info) -> str:
+    if info.default_factory is not None:
+        try:
+            return repr(info.default_factory())
+        except TypeError:  # pragma: no cover - a factory that wants the data
+            return "(computed)"
+    return repr(info.default)
+
+
+def _table(rows) -> None:
+    w = [max(len(r[i]) for r in rows + [("option", "type", "default", "bounds", "")]) for i in range(4)]
+    print(f"    {'option':<{w[0]}}  {'type':<{w[1]}}  {'default':<{w[2]}}  {'bounds':<{w[3]}}  description")
+    for r in rows:
+        print(f"    {r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  {r[4]}")
+
+
 def cmd_describe(args) -> int:
+    from flecsph.core.config import SECTIONS
     from flecsph.core.registry import get_registry
 
-    slot = _slot(args.slot)
+    if args.slot in SECTIONS:
+        if args.kind is not None:
+            raise FlecsphError(f"describe {args.slot}: a section has no kinds "
+                               f"(flecsph describe {args.slot})")
+        return _describe_section(args.slot, SECTIONS[args.slot])
+    try:
+        slot = _slot(args.slot)
+    except FlecsphError:
+        from flecsph.core.registry import ALL_SLOTS, suggest
+
+        hint = suggest(args.slot, list(SECTIONS) + list(ALL_SLOTS) + list(ALL_SLOTS.values()))
+        raise FlecsphError(f"unknown slot {args.slot!r}{hint}, nor a section; slots: {', '.join(ALL_SLOTS)}; "
+                           f"sections: {', '.join(SECTIONS)}") from None
+    if args.kind is None:
+        kinds = get_registry().kinds(slot)
+        raise FlecsphError(f"describe {slot}: name a kind (flecsph describe {slot} KIND); "
+                           f"installed {slot} kinds: {', '.join(kinds) or 'none'}")
     entry = get_registry().entry(slot, args.kind)
     cls = entry.cls
     print(f"{slot} {cls.name}: {cls.summary}")
@@ -147,12 +209,9 @@ def cmd_describe(args) -> int:
     else:
         where = f"{slot}.{cls.name}" if slot in MULTI_SLOTS else slot
         print(f"  options (set as {where}.<option> = value):")
-    rows = [(name, _type_name(info), repr(info.default), _bounds(info), info.description or "")
+    rows = [(name, _type_name(info), _default_text(info), _bounds(info), info.description or "")
             for name, info in fields.items()]
-    w = [max(len(r[i]) for r in rows + [("option", "type", "default", "bounds", "")]) for i in range(4)]
-    print(f"    {'option':<{w[0]}}  {'type':<{w[1]}}  {'default':<{w[2]}}  {'bounds':<{w[3]}}  description")
-    for r in rows:
-        print(f"    {r[0]:<{w[0]}}  {r[1]:<{w[1]}}  {r[2]:<{w[2]}}  {r[3]:<{w[3]}}  {r[4]}")
+    _table(rows)
     return 0
 
 
@@ -194,35 +253,75 @@ def _continue_command(args, checkpoint) -> str:
     words = ["flecsph", "run", str(args.file)]
     for item in args.set:
         words += ["--set", item]
+    if getattr(args, "out", None):
+        words += ["--out", str(args.out)]
+    if getattr(args, "threads", None):
+        words += ["--threads", str(args.threads)]
     words += ["--restart", str(checkpoint)]
     return " ".join(shlex.quote(w) for w in words)
 
 
-def cmd_run(args) -> int:
+def _output_folder(out, prefix):
+    """``--out DIR`` (or the working folder) and the prefix's own folders in it, made."""
     from pathlib import Path
 
-    from flecsph.core.config import dump_config
-
-    cfg = _load(args)
-    text = dump_config(cfg)
-    prefix = cfg.output.prefix
-    folder = Path(prefix).parent
+    base = Path(out) if out else Path(".")
+    if out and base.exists() and not base.is_dir():
+        raise FlecsphError(f"--out {out}: is a file, not a folder")
+    folder = base / Path(prefix).parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise FlecsphError(f"output.prefix = {prefix!r}: cannot make the folder {str(folder)!r} "
-                           f"({exc.strerror})") from None
-    driver = cfg.component("driver")
-    say("", f"flecsph: {args.file}: driver {driver.name}, dimension {cfg.dimension}, "
-            f"output {prefix}.h5part", file=sys.stdout)
+        what = f"--out {out}, output.prefix = {prefix!r}" if out else f"output.prefix = {prefix!r}"
+        raise FlecsphError(f"{what}: cannot make the folder {str(folder)!r} ({exc.strerror})") from None
+    return base
+
+
+def _keywords(func):
+    """True if ``func`` takes any keyword (``**kwargs``), else the names it takes."""
+    import inspect
+
     try:
-        sim = driver.run(cfg, text, restart=args.restart)
+        params = inspect.signature(func).parameters.values()
+    except (TypeError, ValueError):  # pragma: no cover
+        return set()
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return True
+    return {p.name for p in params}
+
+
+def cmd_run(args) -> int:
+    from flecsph.core.config import dump_config
+
+    if args.threads is not None and args.threads < 1:
+        raise FlecsphError(f"--threads {args.threads}: must be at least 1")
+    cfg = _load(args)
+    text = dump_config(cfg)
+    prefix = cfg.output.prefix
+    base = _output_folder(args.out, prefix)
+    from flecsph.drivers.hydro import set_threads, summary_lines
+
+    threads, why = set_threads(args.threads)
+    driver = cfg.component("driver")
+    shown = base / f"{prefix}.h5part"
+    if not args.quiet:
+        say("", f"flecsph: {args.file}: driver {driver.name}, dimension {cfg.dimension}, "
+                f"output {shown}; {threads} thread{'s' if threads != 1 else ''} ({why})", file=sys.stdout)
+    runs = []
+    extra = {"directory": base, "echo": None if args.quiet else print, "on_run": runs.append}
+    accepts = _keywords(driver.run)
+    if accepts is not True:  # a third-party driver's run() may take fewer keywords
+        extra = {k: v for k, v in extra.items() if k in accepts}
+        if args.out and "directory" not in extra:
+            raise FlecsphError(f"--out: driver {driver.name!r} cannot write into another folder")
+    try:
+        sim = driver.run(cfg, text, restart=args.restart, **extra)
     except FlecsphError as exc:
         name = type(exc).__name__
         if name == "RunFailure":
-            good = (f"the last good snapshots are in {prefix}.h5part"
+            good = (f"the last good snapshots are in {shown}"
                     if getattr(exc, "snapshots_written", 1) else "no snapshot was written")
-            failed = getattr(exc, "failed_path", f"{prefix}.failed.h5part")
+            failed = getattr(exc, "failed_path", str(base / f"{prefix}.failed.h5part"))
             where = (f"the failing state is in {failed}" if failed else
                      f"the failing state could not be written ({getattr(exc, 'failed_error', None)})")
             say("flecsph: run failed: ", exc)
@@ -234,10 +333,13 @@ def cmd_run(args) -> int:
             say("flecsph: ", f"{exc}{more}")
             return exc.exit_status
         raise
-    startup = getattr(sim, "startup_seconds", 0.0)
-    print(f"flecsph: done: step {sim.step}, t = {sim.t:.6g}; start-up (compile and first "
-          f"evaluation) {startup:.2f} s; phases (s): "
-          + ", ".join(f"{k} {v:.2f}" for k, v in sim.phases.seconds.items()))
+    if runs and hasattr(runs[-1], "summary"):
+        for line in summary_lines(runs[-1].summary()):
+            say("flecsph: ", line, file=sys.stdout)
+    else:  # pragma: no cover - a driver that does not report its run
+        print(f"flecsph: done: step {sim.step}, t = {sim.t:.6g}")
+    if not args.quiet:
+        print("flecsph: phases (s): " + ", ".join(f"{k} {v:.2f}" for k, v in sim.phases.seconds.items()))
     return 0
 
 
@@ -317,9 +419,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("slot", nargs="?", help="only this slot (kernel, eos, viscosity, ...)")
     p.set_defaults(func=cmd_list)
 
-    p = sub.add_parser("describe", help="options of one component")
-    p.add_argument("slot")
-    p.add_argument("kind")
+    p = sub.add_parser("describe", help="options of one component, or of a core section",
+                       description="flecsph describe SLOT KIND: a component's options; "
+                                   "flecsph describe SECTION: a core section's options (time, output, "
+                                   "input, sph, tree, boundary, gravity).")
+    p.add_argument("slot", help="a slot (kernel, eos, ...) or a core section (time, output, sph, ...)")
+    p.add_argument("kind", nargs="?", help="the component (not for a section)")
     p.set_defaults(func=cmd_describe)
 
     p = sub.add_parser("schema", help="JSON schema of a parameter file")
@@ -360,6 +465,13 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "run":
             p.add_argument("--restart", metavar="SNAPSHOT",
                            help="continue from a snapshot or checkpoint (bitwise from a checkpoint)")
+            p.add_argument("--threads", type=int, default=None, metavar="N",
+                           help="numba threads (default: the cores this process may use less the "
+                                "machine's 1-minute load average, at least 1)")
+            p.add_argument("--quiet", "-q", action="store_true",
+                           help="print only errors (and warnings) and the end-of-run summary")
+            p.add_argument("--out", metavar="DIR", default=None,
+                           help="output folder: output.prefix (and checkpoint_dir) are relative to it")
         p.set_defaults(func=func)
     return parser
 

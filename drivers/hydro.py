@@ -25,7 +25,9 @@ from flecsph.core.sph import compose_loops
 from flecsph.core.traversal import neighbour_lists
 from flecsph.core.tree import build_tree, take
 
-__all__ = ["HydroSimulation", "Run", "RunFailure", "RunOutputError", "Interrupted", "request_stop"]
+__all__ = ["HydroSimulation", "Run", "RunFailure", "RunOutputError", "Interrupted", "request_stop",
+           "StepRate", "progress_line", "choose_threads", "set_threads", "conservation_drifts",
+           "read_scalar_log", "summary_lines"]
 
 #: neighbour lists are searched with h * (1 + margin) so h may grow by that
 #: much during its iteration without a new search (h changes by well under 1%
@@ -525,13 +527,193 @@ class HydroSimulation:
 # the run: initial data, the step loop, output
 
 
-def progress_line(sim, wall0, final_time):
+class StepRate:
+    """Recent wall time per step and recent time step, as exponential moving averages.
+
+    The ETA is (remaining physical time / recent dt) x recent wall time per step:
+    the run's average over all its steps is dominated early on by the first
+    steps' compilation and, in a blast wave, by the small first time steps (the
+    ETA of a 3D Sedov run was 2x off).  ``weight`` is the weight of the newest
+    step (0.1: the last ~10 steps count); the first ``warmup`` steps are taken
+    as they come (an average of what there is).
+    """
+
+    def __init__(self, weight: float = 0.1, warmup: int = 3):
+        self.weight = float(weight)
+        self.warmup = int(warmup)
+        self.count = 0
+        self.wall = None  # seconds per step
+        self.dt = None  # physical time per step
+
+    def update(self, wall_seconds: float, dt: float) -> None:
+        self.count += 1
+        if self.wall is None or self.count <= self.warmup:
+            # (the first steps: the mean so far, then the moving average from it)
+            w = 1.0 / self.count
+        else:
+            w = self.weight
+        self.wall = wall_seconds if self.wall is None else (1 - w) * self.wall + w * wall_seconds
+        self.dt = dt if self.dt is None else (1 - w) * self.dt + w * dt
+
+    def eta(self, remaining_time: float, remaining_steps: float | None = None) -> float:
+        """Seconds left: steps left (by time, or ``remaining_steps`` if fewer) x wall per step."""
+        if self.wall is None or not self.dt or self.dt <= 0:
+            return float("nan")
+        steps = max(0.0, remaining_time) / self.dt
+        if remaining_steps is not None:
+            steps = min(steps, max(0.0, remaining_steps))
+        return steps * self.wall
+
+
+def progress_line(sim, wall0, final_time, rate: StepRate | None = None):
+    """``step  t  dt  %  elapsed  ETA``; the ETA from ``rate`` (recent steps), else
+    from the average over the run so far."""
     elapsed = _time.perf_counter() - wall0
     t0 = sim.config.time.initial_time
     frac = (sim.t - t0) / (final_time - t0) if final_time > t0 else 1.0
-    eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+    final_iteration = sim.config.time.final_iteration
+    if rate is not None and rate.wall is not None:
+        left = None if final_iteration is None else final_iteration - sim.step
+        eta = rate.eta(final_time - sim.t, left)
+    else:
+        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
     return (f"step {sim.step:7d}  t = {sim.t:.6e}  dt = {sim.dt:.3e}  "
             f"{100 * frac:5.1f}%  elapsed {elapsed:7.1f} s  ETA {eta:7.1f} s")
+
+
+# ---------------------------------------------------------------------------
+# threads
+
+
+def choose_threads(requested: int | None = None, n_particles: int | None = None):
+    """``(threads, why)``: the numba threads a run uses, and the reason in words.
+
+    ``requested`` (``flecsph run --threads N``) wins (capped at numba's
+    ``NUMBA_NUM_THREADS``).  Otherwise the cores this process may use
+    (``os.sched_getaffinity``) less the machine's load (``os.getloadavg()[0]``,
+    the 1-minute average of runnable processes, rounded), at least one: numba's
+    parallel loops wait at a barrier for their slowest thread, so a thread that
+    shares its core with another busy process slows every loop (measured on
+    this 2-core machine, 3D Sedov 32^3: see :data:`THREADS_MEASUREMENT`).  Runs
+    below :data:`PARALLEL_MIN_PARTICLES` use the serial loops and one thread.
+    """
+    import os
+
+    try:
+        import numba
+
+        ceiling = int(numba.config.NUMBA_NUM_THREADS)
+    except ImportError:  # pragma: no cover
+        ceiling = os.cpu_count() or 1
+    if requested is not None:
+        n = max(1, min(int(requested), ceiling))
+        why = f"--threads {requested}" + (f" (capped at NUMBA_NUM_THREADS = {ceiling})"
+                                          if int(requested) > ceiling else "")
+        return n, why
+    if n_particles is not None and n_particles < PARALLEL_MIN_PARTICLES:
+        return 1, f"{n_particles} particles < {PARALLEL_MIN_PARTICLES}: serial loops"
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # pragma: no cover
+        load = 0.0
+    free = int(math.floor(cores - load + 0.5))
+    n = max(1, min(cores, free, ceiling))
+    return n, f"{cores} cores, load {load:.2f}: {n} free"
+
+
+def set_threads(requested: int | None = None, n_particles: int | None = None):
+    """Choose (:func:`choose_threads`) and set numba's thread count; returns ``(n, why)``."""
+    n, why = choose_threads(requested, n_particles)
+    import numba
+
+    numba.set_num_threads(n)
+    return n, why
+
+
+# ---------------------------------------------------------------------------
+# the end-of-run summary
+
+
+def read_scalar_log(path):
+    """``(names, rows)`` of a scalar log (a 2-D float array), or ``([], None)``."""
+    from pathlib import Path
+
+    path = Path(path)
+    if not path.is_file():
+        return [], None
+    with open(path) as fh:
+        first = fh.readline()
+    names = first.lstrip("#").split()
+    try:
+        rows = np.loadtxt(path, comments="#", ndmin=2)
+    except ValueError:
+        return names, None
+    if rows.size == 0 or rows.shape[1] != len(names):
+        return names, None
+    return names, rows
+
+
+def conservation_drifts(names, rows, length_scale: float | None = None) -> dict:
+    """Drifts between the first and the last row of a scalar log.
+
+    - ``mass``, ``E_tot``: (last - first) / |first|;
+    - ``p``: |p_last - p_first| / P, P = max over the rows of sqrt(2 M E_kin), the
+      largest momentum a system of mass M and that kinetic energy can carry
+      (Cauchy-Schwarz), so a scene that starts at rest has a scale;
+    - ``L``: |L_last - L_first| / (R P), R = ``length_scale`` (the particles' largest
+      distance from the origin, about which L is taken); absent without R or in 1D.
+
+    A quantity whose scale is zero is left out.
+    """
+    if rows is None or len(rows) == 0:
+        return {}
+    col = {n: rows[:, k] for k, n in enumerate(names)}
+    first, last = rows[0], rows[-1]
+    idx = {n: k for k, n in enumerate(names)}
+    out = {}
+    for key in ("mass", "E_tot"):
+        if key in idx and first[idx[key]] != 0:
+            out[key] = float((last[idx[key]] - first[idx[key]]) / abs(first[idx[key]]))
+    scale = None
+    if "mass" in col and "E_kin" in col:
+        scale = float(np.max(np.sqrt(np.maximum(2.0 * col["mass"] * col["E_kin"], 0.0))))
+    if scale:
+        pk = [idx[n] for n in ("p_x", "p_y", "p_z") if n in idx]
+        if pk:
+            out["p"] = float(np.linalg.norm(last[pk] - first[pk]) / scale)
+        lk = [idx[n] for n in ("L_x", "L_y", "L_z") if n in idx]
+        if lk and length_scale:
+            out["L"] = float(np.linalg.norm(last[lk] - first[lk]) / (scale * length_scale))
+    return out
+
+
+def summary_lines(summary: dict) -> list[str]:
+    """The end-of-run summary (:meth:`Run.summary`) as lines for the terminal."""
+    s = summary
+    lines = []
+    rate = s.get("particle_steps_per_second")
+    rate_text = f"{rate:.3g} particle-steps/s" if rate else "no steps"
+    lines.append(f"done: step {s['step']}, t = {s['time']:.6g}: {s['steps']} steps of {s['particles']} "
+                 f"particles in {s['wall_seconds']:.2f} s wall (start-up {s['startup_seconds']:.2f} s, "
+                 f"of which compiling {s['compile_seconds']:.2f} s); {rate_text} after start-up; "
+                 + (f"serial loops (fewer than {PARALLEL_MIN_PARTICLES} particles)" if s.get("serial") else
+                    f"{s['threads']} thread{'s' if s['threads'] != 1 else ''}"))
+    d = s.get("drifts") or {}
+    if d:
+        names = {"mass": "mass", "E_tot": "energy", "p": "momentum", "L": "angular momentum"}
+        parts = [f"{names[k]} {v:+.2e}" if k in ("mass", "E_tot") else f"{names[k]} {v:.2e}"
+                 for k, v in d.items()]
+        lines.append(f"drift, first to last row of {s['scalar_log']}: " + ", ".join(parts)
+                     + (" (momentum: |change| / max sqrt(2 M E_kin)" if "p" in d else "")
+                     + ("; angular: |change| / (max |x| max sqrt(2 M E_kin))" if "L" in d else "")
+                     + (")" if "p" in d else ""))
+    if s.get("files"):
+        lines.append("wrote " + ", ".join(s["files"]))
+    return lines
 
 
 def box_from_attrs(attrs, dim):
@@ -664,15 +846,19 @@ class Run:
     last_checkpoint = None  # (step, path) of the last checkpoint this run wrote
     _writing_checkpoint = False
     _last_written = None  # the step of the last snapshot
+    formats = None  # the extra output formats (output.formats), a FormatSeries or None
 
     def __init__(self, config, config_text: str = "", *, restart=None, directory=".",
-                 parallel=True, echo=print):
+                 parallel=True, echo=print, on_run=None):
         from pathlib import Path
 
         self.config = config
         self.config_text = config_text
         self.dir = Path(directory)
         self.echo = echo or (lambda *a, **k: None)
+        self.callbacks = []  # f(run) after each step (the Python API's on_step)
+        if on_run is not None:  # (the CLI keeps the Run for its end-of-run summary)
+            on_run(self)
         prefix = config.output.prefix
         self.snapshot_path = self.dir / f"{prefix}.h5part"
         checkpoint_dir = getattr(config.output, "checkpoint_dir", None)
@@ -709,6 +895,9 @@ class Run:
         self.sim = self.simulation_class(config, particles, box=box, parallel=parallel)
         self.state = state
         self.box = box
+        from flecsph.plugins.formats.series import format_kinds
+
+        format_kinds(getattr(config.output, "formats", None))  # an unknown kind: refused before any output
 
     def _kinds(self):
         """What a checkpoint must match to continue this run bitwise."""
@@ -804,7 +993,17 @@ class Run:
         sim = self.sim
         with _Timer(sim.phases, "io"):
             self.writer.write(sim.p, step=sim.step, time=sim.t, dt=sim.dt)
+            if self.formats is not None:  # output.formats: the same snapshot in other formats
+                self.formats.write(sim.p, number=self.writer.steps[-1], step=sim.step, time=sim.t,
+                                   dt=sim.dt, attrs=self._attrs())
         self._last_written = sim.step
+
+    def start_formats(self, start):
+        """The writers of ``output.formats`` beyond h5part (from snapshot ``start`` on)."""
+        from flecsph.plugins.formats.series import FormatSeries
+
+        kinds = getattr(self.config.output, "formats", None)
+        self.formats = FormatSeries.for_run(kinds, self.writer.prefix, start)
 
     def write_checkpoint(self):
         from flecsph.core.io.checkpoint import write_checkpoint
@@ -864,10 +1063,56 @@ class Run:
             "driver": self.config.driver.kind if self.config.driver is not None else None,
         }
 
+    def files_written(self) -> list[str]:
+        """The files of this run, in words (snapshots with their count and range)."""
+        out = []
+        w = self.writer
+        if w is not None and w.steps:
+            n, lo, hi = len(w.steps), w.steps[0], w.steps[-1]
+            stem = w.prefix
+            span = f"{stem}_{lo:05d}.h5part" if lo == hi else f"{stem}_{lo:05d}..{hi:05d}.h5part"
+            if w.separate_iterations:
+                out.append(f"{span} ({n} snapshot{'s' if n != 1 else ''})")
+            else:
+                out.append(f"{w.index_path} ({n} snapshot{'s' if n != 1 else ''}: {span})")
+        if self.formats is not None:
+            out += self.formats.describe()
+        for path in (self.scalar_path, self.checkpoint_path, self.config_path, self.timings_path):
+            if path.exists():
+                out.append(str(path))
+        return out
+
+    @property
+    def timings_path(self):
+        return self.dir / f"{self.config.output.prefix}.timings.json"
+
+    def summary(self) -> dict:
+        """The end-of-run summary: wall time, particle-steps per second (after start-up),
+        threads, conservation drifts from the scalar log's first and last rows
+        (:func:`conservation_drifts`), the files written.  :func:`summary_lines` prints it."""
+        import numba
+
+        sim = self.sim
+        steps = sim.step - getattr(self, "_first_step", sim.step)
+        wall = float(getattr(self, "wall_seconds", None) or 0.0)
+        startup = float(getattr(sim, "startup_seconds", 0.0) or 0.0)
+        stepping = wall - startup
+        rate = sim.p.n * steps / stepping if steps and stepping > 0 else None
+        names, rows = read_scalar_log(self.scalar_path)
+        x = np.asarray(sim.p.x)
+        radius = float(np.max(np.sqrt(np.einsum("ij,ij->i", x, x)))) if x.size else None
+        return {"step": sim.step, "time": sim.t, "steps": steps, "particles": int(sim.p.n),
+                "wall_seconds": wall, "startup_seconds": startup,
+                "compile_seconds": float(getattr(self, "compile_seconds", 0.0) or 0.0),
+                "particle_steps_per_second": rate,
+                "threads": int(numba.get_num_threads()), "serial": not sim.parallel,
+                "drifts": conservation_drifts(names, rows, radius),
+                "scalar_log": str(self.scalar_path), "files": self.files_written()}
+
     def _write_timings(self):
         import json
 
-        path = self.dir / f"{self.config.output.prefix}.timings.json"
+        path = self.timings_path
         try:
             path.write_text(json.dumps(self.timings(), indent=2) + "\n")
         except OSError:  # never let the timing file hide the run's own error
@@ -930,9 +1175,27 @@ class Run:
         return Interrupted(_STOP.signum, sim.step, sim.t, self.checkpoint_path)
 
     def _steps(self):
+        """The step loop of :meth:`execute`: :meth:`start_steps`, then
+        :meth:`one_step` until :meth:`steps_done`, then :meth:`end_steps`
+        (the Python API, :class:`flecsph.api.Simulation`, calls them one by one)."""
+        sim = self.sim
+        self.start_steps()
+        try:
+            while not self.steps_done():
+                self.one_step()
+            self.end_steps()
+        except RunFailure as exc:
+            self._fail(exc)
+            raise
+        finally:
+            self.close_log()
+        return sim
+
+    def start_steps(self):
+        """Open the output (snapshot writer, configuration file, scalar log) and write
+        the initial snapshot and scalar row: everything before the first step."""
         from flecsph.core.io._files import atomic_path, output_errors
         from flecsph.core.io.h5part import SnapshotWriter
-        from flecsph.core.io.scalars import ScalarLog
 
         cfg = self.config
         sim = self.sim
@@ -942,73 +1205,95 @@ class Run:
         start = 0 if self.state is None else SnapshotWriter.resume_step(self.snapshot_path, sim.step)
         self.writer = SnapshotWriter(self.snapshot_path, sim.dim, self._attrs(),
                                      separate_iterations=out.separate_iterations, start_step=start)
+        self.start_formats(start)
         if self.config_text:  # beside the output, once the run has started well
             with output_errors(self.config_path), atomic_path(self.config_path) as tmp:
                 tmp.write_text(f"# the resolved configuration of this run\n{self.config_text}")
-        final_time = cfg.time.final_time
-        final_iteration = cfg.time.final_iteration
-        log = None
-        wall0 = _time.perf_counter()
+        self._log = None
+        self._wall0 = _time.perf_counter()
+        self.rate = StepRate()
         self._last_written = None
         if self.state is None:
             self.write_snapshot()
         else:
             self._last_written = sim.step  # the restart's own step is in its source's output
-        first_step = sim.step
+        self._first_step = sim.step
+        if out.scalar_every and (self.state is None or sim.step % out.scalar_every == 0):
+            self.log_scalars()
 
-        def scalars():
-            nonlocal log
-            q = sim.scalar_quantities()
-            q = {"step": sim.step, "time": sim.t, "dt": sim.dt, **q}
-            if log is None:
-                # a restart drops the rows from its own iteration on (they are
-                # written again here, so none appears twice)
-                restarted = self.state is not None
-                log = ScalarLog(self.scalar_path, list(q), append=restarted,
-                                truncate_after=first_step - 1 if restarted else None)
-            log.log(q)
-            return q
+    def log_scalars(self):
+        """One row of the scalar log (opened on the first row)."""
+        from flecsph.core.io.scalars import ScalarLog
 
-        try:
-            if out.scalar_every and (self.state is None or sim.step % out.scalar_every == 0):
-                scalars()
-            while True:
-                if not math.isfinite(sim.t):  # (a damaged restart's t = NaN ran forever)
-                    raise RunFailure(f"step {sim.step}: the time t = {sim.t!r} is not finite")
-                done_t = sim.t >= final_time * (1 - 1e-14) - 1e-300
-                done_i = final_iteration is not None and sim.step >= final_iteration
-                if done_t or done_i or sim.finished():
-                    break
-                if _STOP.signum is not None:
-                    raise self._interrupt()
-                targets = [final_time]
-                if out.h5data_dt:
-                    next_out = (math.floor(sim.t / out.h5data_dt * (1 + 1e-12)) + 1) * out.h5data_dt
-                    targets.append(next_out)
-                dt = sim.next_dt(targets)
-                if not math.isfinite(dt):
-                    raise RunFailure(f"step {sim.step}, t = {sim.t:.6g}: the time step {dt!r} is not finite")
-                if not integrate.is_finite_step(dt) or dt < 1e-14 * max(abs(final_time), 1e-300):
-                    raise RunFailure(f"step {sim.step}, t = {sim.t:.6g}: time step {dt!r} below its floor")
-                sim.advance(dt)
-                on_time = bool(out.h5data_dt) and _hits(sim.t, out.h5data_dt)
-                if (out.h5data_every and sim.step % out.h5data_every == 0) or on_time:
-                    self.write_snapshot()
-                if out.scalar_every and sim.step % out.scalar_every == 0:
-                    scalars()
-                if out.checkpoint_every and sim.step % out.checkpoint_every == 0:
-                    self.write_checkpoint()
-                if out.screen_every and sim.step % out.screen_every == 0:
-                    self.echo(progress_line(sim, wall0, final_time))
-            if self._last_written != sim.step:
-                self.write_snapshot()
-            if out.scalar_every and sim.step % out.scalar_every:
-                scalars()
+        sim = self.sim
+        q = sim.scalar_quantities()
+        q = {"step": sim.step, "time": sim.t, "dt": sim.dt, **q}
+        if self._log is None:
+            # a restart drops the rows from its own iteration on (they are
+            # written again here, so none appears twice)
+            restarted = self.state is not None
+            self._log = ScalarLog(self.scalar_path, list(q), append=restarted,
+                                  truncate_after=self._first_step - 1 if restarted else None)
+        self._log.log(q)
+        return q
+
+    def close_log(self):
+        if getattr(self, "_log", None) is not None:
+            self._log.close()
+
+    def steps_done(self) -> bool:
+        """Has the run reached final_time or final_iteration (or its own end)?"""
+        cfg = self.config
+        sim = self.sim
+        if not math.isfinite(sim.t):  # (a damaged restart's t = NaN ran forever)
+            raise RunFailure(f"step {sim.step}: the time t = {sim.t!r} is not finite")
+        done_t = sim.t >= cfg.time.final_time * (1 - 1e-14) - 1e-300
+        final_iteration = cfg.time.final_iteration
+        done_i = final_iteration is not None and sim.step >= final_iteration
+        return bool(done_t or done_i or sim.finished())
+
+    def one_step(self, until=None):
+        """One step with its output (snapshot, scalars, checkpoint, progress line) and
+        the callbacks (:attr:`callbacks`, each called as ``f(run)``).  ``until``: a time
+        the step must not pass (the API's ``run(until=...)``)."""
+        cfg = self.config
+        sim = self.sim
+        out = cfg.output
+        final_time = cfg.time.final_time
+        if _STOP.signum is not None:
+            raise self._interrupt()
+        step_wall0 = _time.perf_counter()
+        targets = [final_time]
+        if until is not None:
+            targets.append(until)
+        if out.h5data_dt:
+            next_out = (math.floor(sim.t / out.h5data_dt * (1 + 1e-12)) + 1) * out.h5data_dt
+            targets.append(next_out)
+        dt = sim.next_dt(targets)
+        if not math.isfinite(dt):
+            raise RunFailure(f"step {sim.step}, t = {sim.t:.6g}: the time step {dt!r} is not finite")
+        if not integrate.is_finite_step(dt) or dt < 1e-14 * max(abs(final_time), 1e-300):
+            raise RunFailure(f"step {sim.step}, t = {sim.t:.6g}: time step {dt!r} below its floor")
+        sim.advance(dt)
+        on_time = bool(out.h5data_dt) and _hits(sim.t, out.h5data_dt)
+        if (out.h5data_every and sim.step % out.h5data_every == 0) or on_time:
+            self.write_snapshot()
+        if out.scalar_every and sim.step % out.scalar_every == 0:
+            self.log_scalars()
+        if out.checkpoint_every and sim.step % out.checkpoint_every == 0:
             self.write_checkpoint()
-        except RunFailure as exc:
-            self._fail(exc)
-            raise
-        finally:
-            if log is not None:
-                log.close()
-        return sim
+        self.rate.update(_time.perf_counter() - step_wall0, dt)
+        if out.screen_every and sim.step % out.screen_every == 0:
+            self.echo(progress_line(sim, self._wall0, final_time, self.rate))
+        for callback in self.callbacks:
+            callback(self)
+
+    def end_steps(self):
+        """The last snapshot, scalar row and checkpoint of the run."""
+        out = self.config.output
+        sim = self.sim
+        if self._last_written != sim.step:
+            self.write_snapshot()
+        if out.scalar_every and sim.step % out.scalar_every:
+            self.log_scalars()
+        self.write_checkpoint()

@@ -31,8 +31,9 @@ class Format(Component):
     ``write(snapshot, path)``: write one snapshot to ``path`` and return the
     files written.  ``write_series(snapshots, stem)``: several steps, by
     default ``<stem>_<snapshot n:05d><suffix>`` each (a format with a series
-    file, VTK's ``.pvd``, adds it).  ``read(path)`` (when ``readable``): a
-    Snapshot back.
+    file, VTK's ``.pvd``, adds it: ``write_index(entries, stem)``).
+    ``read(path)`` (when ``readable``): a Snapshot back.  A run writes a
+    format as it goes with ``output.formats`` (:mod:`.series`).
     """
 
     slot = "format"
@@ -48,6 +49,12 @@ class Format(Component):
         for snap in snapshots:
             out += self.write(snap, stem.with_name(f"{stem.name}_{snap.step:05d}{self.suffix}"))
         return out
+
+    def write_index(self, entries, stem) -> list[Path]:
+        """A series file listing ``entries``, ``(time, path)`` of the files of a
+        series (a run's ``output.formats`` calls it after each snapshot); returns the
+        files written.  None by default; VTK writes ``<stem>.pvd``."""
+        return []
 
     def read(self, path):  # pragma: no cover - abstract
         raise NotImplementedError(f"format {self.name!r} cannot read files")

@@ -109,19 +109,26 @@ class VTK(Format):
         return [path]
 
     def write_series(self, snapshots, stem) -> list[Path]:
-        from flecsph.core.io._files import atomic_path
-
         stem = Path(stem)
-        out, rows = [], []
+        out, entries = [], []
         for snap in snapshots:
             f = stem.with_name(f"{stem.name}_{snap.step:05d}{self.suffix}")
             out += self.write(snap, f)
-            rows.append(f'<DataSet timestep="{snap.time!r}" group="" part="0" file={quoteattr(f.name)}/>\n')
+            entries.append((snap.time, f))
+        return [*self.write_index(entries, stem), *out]
+
+    def write_index(self, entries, stem) -> list[Path]:
+        """``<stem>.pvd``: the ParaView collection of the ``(time, .vtu path)`` entries."""
+        from flecsph.core.io._files import atomic_path
+
+        stem = Path(stem)
+        rows = [f'<DataSet timestep="{float(t)!r}" group="" part="0" file={quoteattr(Path(f).name)}/>\n'
+                for t, f in entries]
         pvd = stem.with_name(stem.name + ".pvd")
         with atomic_path(pvd) as tmp:
             tmp.write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
                            "<Collection>\n" + "".join(rows) + "</Collection>\n</VTKFile>\n")
-        return [pvd, *out]
+        return [pvd]
 
     # -- reading ---------------------------------------------------------
     def read(self, path):
