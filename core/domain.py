@@ -194,11 +194,11 @@ def needed_mask(own_x, own_h, cand_x, cand_h, *, box=None, periodic=None) -> np.
     if periodic is not None and any(periodic):
         options = {"box": box, "periodic": tuple(periodic)}
     offsets, indices = neighbour_lists(pos, h, **options)
-    mask = np.zeros(n_cand, dtype=bool)
-    for j in range(n_cand):  # rows of the candidates: any owned neighbour?
-        row = indices[offsets[n_own + j]:offsets[n_own + j + 1]]
-        mask[j] = bool((row < n_own).any())
-    return mask
+    # rows of the candidates: does any hold an owned particle?  (every row holds
+    # at least the particle itself, so no segment is empty)
+    owned_hits = (indices < n_own).astype(np.int64)
+    start = offsets[n_own:-1]
+    return np.add.reduceat(owned_hits, start) > 0 if start.size else np.zeros(0, dtype=bool)
 
 
 @dataclass
@@ -209,6 +209,7 @@ class HaloPlan:
     received: int  # halo particles this rank receives
     h_built: np.ndarray  # the owned h the plan was built for
     comm: Comm
+    bytes_sent: int = 0  # by this rank through this plan, its building included
 
     @classmethod
     def build(cls, x, h, comm: Comm, *, chunks: int = 32, box=None, periodic=None,
@@ -235,7 +236,9 @@ class HaloPlan:
                 send.append(np.zeros(0, dtype=np.int64))
             else:
                 send.append(near_boxes(x, h, summaries[r], lengths))
+        built_bytes = 0
         if exact and comm.size > 1:
+            built_bytes = sum(x[s].nbytes + h[s].nbytes + s.size for s in send)
             got_x = comm.alltoallv([x[s] for s in send])
             got_h = comm.alltoallv([h[s] for s in send])
             sizes = [len(g) for g in got_h]
@@ -245,7 +248,8 @@ class HaloPlan:
             keep = comm.alltoallv(replies)
             send = [s[k.astype(bool)] for s, k in zip(send, keep)]
         counts = comm.alltoallv([np.array([len(s)], dtype=np.int64) for s in send])
-        return cls(send=send, received=int(sum(int(c[0]) for c in counts)), h_built=h.copy(), comm=comm)
+        return cls(send=send, received=int(sum(int(c[0]) for c in counts)), h_built=h.copy(), comm=comm,
+                   bytes_sent=built_bytes)
 
     @property
     def sent(self) -> int:
@@ -254,7 +258,9 @@ class HaloPlan:
     def exchange(self, field: np.ndarray) -> np.ndarray:
         """The halo copies of ``field`` (owned rows, any trailing shape), by source rank."""
         field = np.asarray(field)
-        parts = self.comm.alltoallv([field[idx] for idx in self.send])
+        outgoing = [field[idx] for idx in self.send]
+        self.bytes_sent += sum(a.nbytes for a in outgoing)
+        parts = self.comm.alltoallv(outgoing)
         if not parts:
             return field[:0].copy()
         return np.concatenate(parts)

@@ -87,6 +87,7 @@ class DistributedHydroSimulation(HydroSimulation):
         self.work = None  # neighbour counts of the last evaluation: the decomposition's weights
         self.halo_sent = 0
         self.halo_received = 0
+        self.bytes_sent = 0  # halo traffic of this rank, all evaluations so far
 
     # -- decomposition -------------------------------------------------------
     def _key_box(self):
@@ -277,6 +278,7 @@ class DistributedHydroSimulation(HydroSimulation):
             alpha_s = np.concatenate([p.alpha, plan.exchange(p.alpha)])[order]
         else:
             alpha_s = np.ones(order.size)
+        self.bytes_sent += plan.bytes_sent
         acc_s = np.zeros((order.size, self.dim))
         dudt_s = np.zeros(order.size)
         vsig_s = np.zeros(order.size)
