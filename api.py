@@ -77,6 +77,28 @@ def dict_to_parameters(mapping, prefix: str = "") -> str:
     return "\n".join(line for line in lines if line)
 
 
+_AUTOMATIC_THREADS = None
+
+
+def _threads(requested):
+    """numba's threads for a Simulation: ``requested``, else the automatic choice
+    (:func:`flecsph.drivers.hydro.choose_threads`) made once per process: later
+    Simulations would count this process's own earlier runs in the load average."""
+    global _AUTOMATIC_THREADS
+    from flecsph.drivers.hydro import choose_threads
+
+    if requested is not None:
+        n, why = choose_threads(requested)
+    else:
+        if _AUTOMATIC_THREADS is None:
+            _AUTOMATIC_THREADS = choose_threads(None)
+        n, why = _AUTOMATIC_THREADS
+    import numba
+
+    numba.set_num_threads(n)
+    return n, why
+
+
 class Simulation:
     """A run of flecsph to step from Python.  Build it with :meth:`from_file` or
     :meth:`from_dict` (or from a validated configuration)."""
@@ -84,7 +106,6 @@ class Simulation:
     def __init__(self, config, config_text: str | None = None, *, directory=".", restart=None,
                  threads: int | None = None, progress: bool = False):
         from flecsph.core.config import dump_config
-        from flecsph.drivers.hydro import set_threads
 
         self.config = config
         self.config_text = dump_config(config) if config_text is None else config_text
@@ -92,7 +113,7 @@ class Simulation:
             raise FlecsphError(f"initial_data = {config.initial_data}: no such file")
         self.directory = Path(directory)
         (self.directory / Path(config.output.prefix).parent).mkdir(parents=True, exist_ok=True)
-        self.threads, self.threads_reason = set_threads(threads)
+        self.threads, self.threads_reason = _threads(threads)
         driver = config.component("driver")
         # the driver's own Run class, built (initial data, loops) but not executed
         self._run = self._make_run(driver, restart, progress)

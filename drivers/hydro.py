@@ -585,6 +585,21 @@ def progress_line(sim, wall0, final_time, rate: StepRate | None = None):
 # threads
 
 
+#: What the default of :func:`choose_threads` rests on (3D Sedov, 32^3 = 32768
+#: particles, 12 steps after start-up, this 2-core machine shared with other
+#: developers' test runs, 1-minute load 4.9-5.4, three interleaved repeats):
+#: stepping wall time 1 thread 7.7 / 11.7 / 11.0 s, 2 threads 5.6 / 13.6 / 5.3 s;
+#: the tree build every time 5-7x slower on 2 threads (0.14 -> 0.97, 0.22 -> 1.62,
+#: 0.15 -> 0.72 s), the pair loops up to 2x faster when the second core happened
+#: to be free.  On a machine that is full, a second thread does not add a core:
+#: it takes a share from the other users' processes, and the run time varies 2x
+#: from repeat to repeat; so the default does not oversubscribe (it leaves the
+#: loaded cores to their users and gives reproducible timings), and ``--threads``
+#: takes more when wanted.  (The issue's earlier measurement: the 2-thread tree
+#: build 17x slower than 1 thread, the whole run 1.3x slower.)
+THREADS_MEASUREMENT = "see the comment above choose_threads"
+
+
 def choose_threads(requested: int | None = None, n_particles: int | None = None):
     """``(threads, why)``: the numba threads a run uses, and the reason in words.
 
