@@ -366,8 +366,9 @@ def cmd_compare(args) -> int:
     from flecsph.drivers.compare import compare_snapshot, plot_profiles
 
     errors, data = compare_snapshot(args.snapshot, args.step)
-    say("", f"{args.snapshot}: {data['generator']}, t = {data['time']:.6g}, "
-            f"{int(data['mask'].sum())} of {data['n']} particles compared", file=sys.stdout)
+    res = data["resolution"]
+    say("", f"{args.snapshot}: {data['generator']}, t = {data['time']:.6g}, N = {data['n']}, "
+            f"spacing {res['spacing']:.3g}, median h {res['h_median']:.3g}; {data['why']}", file=sys.stdout)
     print("L1 errors against the exact solution:")
     for field, err in errors.items():
         print(f"  {field:4s} {err:.4e}")

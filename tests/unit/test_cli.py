@@ -2,6 +2,7 @@
 
 import json
 import sys
+import numpy as np
 
 import pytest
 
@@ -186,3 +187,108 @@ def test_a_run_failure_names_where_the_failing_state_is(write, run_cli, tmp_path
     assert first.startswith("flecsph: run failed: initial data: ")
     assert second == "flecsph: no snapshot was written; the failing state is in f.failed.h5part"
     assert (tmp_path / "f.failed.h5part").exists()
+
+
+# -- describe: core sections ----------------------------------------------------------
+
+@pytest.mark.parametrize("section", ["time", "output", "input", "sph", "tree", "boundary", "gravity"])
+def test_describe_a_core_section_lists_every_option_from_its_model(section, capsys):
+    from flecsph.core.config import SECTIONS
+
+    assert main(["describe", section]) == 0
+    out = capsys.readouterr().out.splitlines()
+    model = SECTIONS[section]
+    assert out[0] == f"section {section}: {model.__doc__.strip().splitlines()[0]}"
+    assert out[1] == f"  options (set as {section}.<option> = value):"
+    rows = {line.split()[0]: line for line in out[3:]}
+    assert sorted(rows) == sorted(f"{section}.{k}" for k in model.model_fields)
+    for key, info in model.model_fields.items():
+        assert (info.description or "") in rows[f"{section}.{key}"]
+
+
+def test_describe_section_shows_types_defaults_and_bounds(capsys):
+    assert main(["describe", "time"]) == 0
+    out = capsys.readouterr().out
+    row = next(l for l in out.splitlines() if l.split()[0] == "time.cfl_factor")
+    assert row.split()[1:4] == ["float", "0.3", ">="] and ">= 0.0001, <= 2.0" in row
+    row = next(l for l in out.splitlines() if l.split()[0] == "time.final_iteration")
+    assert "int or None  None" in row
+    assert main(["describe", "tree"]) == 0
+    row = next(l for l in capsys.readouterr().out.splitlines() if l.split()[0] == "tree.curve")
+    assert "morton|hilbert  'morton'" in row
+
+
+@pytest.mark.parametrize("args, message", [
+    (["describe", "tim"], "flecsph: error: unknown slot 'tim' (did you mean 'time'?), nor a section; "
+                          "slots: kernel, eos, viscosity, formulation, force, generator, driver, format; "
+                          "sections: time, output, input, sph, tree, boundary, gravity"),
+    (["describe", "time", "x"], "flecsph: error: describe time: a section has no kinds (flecsph describe time)"),
+    (["describe", "eos"], "flecsph: error: describe eos: name a kind (flecsph describe eos KIND); "
+                          "installed eos kinds: "),
+])
+def test_describe_refusals_say_what_to_type(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and len(err.splitlines()) == 1, err
+
+
+# -- compare: the plots ------------------------------------------------------------------
+
+def _run(write, tmp_path, text, name):
+    assert main(["run", str(write(text, name=f"{name}.par")), "--quiet", "--out", str(tmp_path)]) == 0
+    return tmp_path / f"{name}.h5part"
+
+
+def test_sedov_compare_plot_has_a_fine_exact_curve_and_log_axes(write, tmp_path, capsys):
+    from flecsph.drivers.compare import FINE_POINTS, compare_snapshot, profile_figure
+
+    snap = _run(write, tmp_path, "dimension = 2\ngenerator = sedov\ngenerator.lattice_nx = 24\n"
+                "boundary.periodic_x = yes\nboundary.periodic_y = yes\ntime.final_time = 0.02\n"
+                "output.prefix = sedov\n", "sedov")
+    errors, data = compare_snapshot(snap)
+    fine = data["fine"]
+    assert fine["coord"].size == FINE_POINTS and fine["coord"][0] == 0.0
+    assert fine["coord"][-1] == data["coord"].max()
+    fig = profile_figure(data)
+    axes = fig.axes
+    assert [ax.get_yscale() for ax in axes] == ["linear", "linear", "log", "log"]  # rho v P u
+    for ax, field in zip(axes, ("rho", "v", "P", "u")):
+        exact = [l for l in ax.get_lines() if l.get_label() == "exact"]
+        assert len(exact) == 1 and exact[0].get_xdata().size == FINE_POINTS
+        assert ax.get_title(loc="right") == f"L1 = {errors[field]:.3e}"
+    title = fig._suptitle.get_text()
+    assert title.startswith(f"sedov: t = {data['time']:.4g}, N = 576, 2D, spacing (m/rho)^(1/D) = ")
+    assert "median h = " in title
+    # the fine curve reaches the strong-shock jump (gamma+1)/(gamma-1) = 6 (within 3%: the
+    # profile is steep behind the shock); sampled at the particles (the old curve) it fell short
+    peak = np.nanmax(fine["exact"]["rho"])
+    assert 0.97 * 6.0 < peak <= 6.0
+    assert np.max(data["exact"]["rho"]) < 0.9 * peak
+    assert main(["compare", str(snap), "--plot", str(tmp_path / "s.png")]) == 0
+    out = capsys.readouterr().out
+    assert "N = 576" in out and "all 576 particles compared (the exact solution holds everywhere)" in out
+    assert (tmp_path / "s.png").stat().st_size > 20_000
+
+
+def test_sod_compare_plot_says_which_particles_are_compared(write, tmp_path, monkeypatch):
+    from flecsph.drivers import compare
+
+    snap = _run(write, tmp_path, "dimension = 1\ngenerator = sodtube\ngenerator.lattice_nx = 100\n"
+                "kernel = cubic_spline\nsph.eta = 1.2\nboundary.periodic_x = yes\ntime.final_time = 0.05\n"
+                "output.prefix = sod\n", "sod")
+    errors, data = compare.compare_snapshot(snap)
+    fig = compare.profile_figure(data)
+    texts = [t.get_text() for t in fig.texts]
+    assert data["why"] in texts
+    assert data["why"] == f"all {data['n']} particles compared (the exact solution holds everywhere)"
+    assert fig.axes[0].get_yscale() == "linear" and fig.axes[3].get_yscale() == "linear"
+    # part of the particles outside the reference's window: they are drawn grey and named
+    mask = data["mask"].copy()
+    mask[: mask.size // 3] = False
+    data["mask"] = mask
+    data["why"] = compare._why_left_out(type("G", (), {"name": "sodtube"})(), mask, "x")
+    assert data["why"].startswith(f"{int(mask.sum())} of {mask.size} particles compared: the reference is "
+                                  "the two interfaces' Riemann solutions, valid until their waves meet")
+    fig = compare.profile_figure(data)
+    grey = [l for l in fig.axes[0].get_lines() if l.get_label() == "not compared"]
+    assert len(grey) == 1 and grey[0].get_xdata().size == mask.size // 3
