@@ -140,6 +140,28 @@ class Component:
     fields: ClassVar[tuple[str, ...]] = ()
     #: the spatial dimensions the component supports.
     dimensions: ClassVar[tuple[int, ...]] = (1, 2, 3)
+    #: FleCSPH's names of this kind (the values of ``eos_type``, ``sph_kernel``,
+    #: ``external_force_type`` that select it), lower case, spaces as ``_``
+    flecsph_names: ClassVar[tuple[str, ...]] = ()
+    #: FleCSPH parameter keys this component consumes: FleCSPH key -> option name
+    #: (the option must mean what the FleCSPH key means: units and default).  A key
+    #: that needs a conversion, or several keys at once, is handled by
+    #: :meth:`from_flecsph`; :mod:`flecsph.core.config` collects these declarations
+    #: from every installed component (nothing is hard-wired there).
+    flecsph_keys: ClassVar[dict[str, str]] = {}
+
+    @classmethod
+    def from_flecsph(cls, given: dict[str, str], defaults: dict[str, str]) -> dict[str, str]:
+        """This component's options from the FleCSPH keys of a parameter file.
+
+        ``given``: the FleCSPH keys the file sets that this component declares (in
+        :attr:`flecsph_keys`), with their values as written; ``defaults``: FleCSPH's
+        default of every key of ``include/params.h`` (for a conversion that needs a
+        key the file leaves out).  Returns ``{option: value}``.  The default renames
+        each key to its option; override it to convert (e.g. FleCSPH's lattice
+        spacing ``2 sphere_radius / (lattice_nx - 1)``).
+        """
+        return {cls.flecsph_keys[key]: value for key, value in given.items() if key in cls.flecsph_keys}
 
     def __init__(self, params: Params | None = None, **options: Any):
         if params is None:

@@ -70,9 +70,13 @@ class ParamEntry:
     line: int
     #: the key as written, when the FleCSPH dialect translated it
     written: str | None = None
+    #: a FleCSPH default supplied for a key a FleCSPH-dialect file leaves out
+    flecsph_default: bool = False
 
     @property
     def where(self) -> str:
+        if self.flecsph_default:
+            return f"{self.file} (FleCSPH's default)"
         return f"{self.file}:{self.line}" if self.line else self.file
 
     def describe(self) -> str:
@@ -237,21 +241,26 @@ def merge(base: list[ParamEntry], overrides: list[ParamEntry]) -> list[ParamEntr
 
 # ---------------------------------------------------------------------------
 # the FleCSPH dialect
+#
+# FleCSPH's keys (include/params.h of laristra/flecsph, every DECLARE_PARAM) are
+# listed once below with FleCSPH's type, default and meaning.  Each is one of:
+#
+# - a *core* key: a native key of a core section or slot selection (``to``);
+# - a *component* key: consumed by the selected component of ``slots``, which
+#   declares it (``Component.flecsph_keys`` / ``Component.from_flecsph``): the
+#   mapping lives with the plugin it concerns and is collected here generically;
+# - an *unused* key: FleCSPH declares it and never uses it: accepted, with a
+#   warning that says so.
+#
+# A file in FleCSPH's dialect (FleCSPH keys and no dotted native key) means what it
+# means to FleCSPH, defaults included: a key it leaves out takes FleCSPH's default
+# where that differs from flecsph's (``dialect_default``), and the selected
+# components receive FleCSPH's defaults of the keys they declare.
 
 
 def _kind_name(value: str) -> str:
     """FleCSPH maps names case-insensitively, with spaces as underscores."""
     return re.sub(r"[\s\-]+", "_", value.strip().lower())
-
-
-_FLECSPH_EOS = {"ideal_fluid": "ideal", "ideal": "ideal", "polytropic": "polytrope",
-                "polytrope": "polytrope", "white_dwarf": "white_dwarf"}
-_FLECSPH_VISCOSITY = {"artificial_viscosity": "monaghan", "none": "none"}
-
-
-def _flecsph_kernel(value: str) -> list[tuple[str, str]]:
-    kind = _kind_name(value)
-    return [("kernel", "sinc" if kind in ("sinc", "sinc_ker") else kind)]
 
 
 def _bool(value: str) -> bool:
@@ -263,105 +272,392 @@ def _bool(value: str) -> bool:
     return word in ("yes", "true")
 
 
+def _yes_no(value: str) -> str:
+    return "yes" if _bool(value) else "no"
+
+
+def _number(value: str) -> float:
+    try:
+        return float(value)
+    except ValueError:
+        raise ValueError(f"{value!r} is not a number") from None
+
+
+@functools.lru_cache(maxsize=1)
+def _names(slot: str) -> dict[str, str]:
+    """FleCSPH's names of the installed kinds of ``slot`` (``Component.flecsph_names``)."""
+    reg = get_registry()
+    out = {}
+    for kind in reg.kinds(slot):
+        cls = reg.get(slot, kind)
+        for name in getattr(cls, "flecsph_names", ()) or ():
+            out[_kind_name(name)] = kind
+    return out
+
+
+#: FleCSPH names of kinds whose classes do not (yet) declare ``flecsph_names``
+#: (kernels and viscosities live in plugins this table does not own)
+_FALLBACK_NAMES = {
+    "kernel": {"sinc_ker": "sinc", "sinc": "sinc"},
+    "viscosity": {"constant": "monaghan", "artificial_viscosity": "monaghan", "cullen": "cullen_dehnen",
+                  "none": "none"},
+}
+
+
+def _select(slot: str):
+    def translate(value: str) -> list[tuple[str, str]]:
+        kind = _kind_name(value)
+        kind = _names(slot).get(kind, _FALLBACK_NAMES.get(slot, {}).get(kind, kind))
+        return [(slot, kind)]
+
+    return translate
+
+
 def _flecsph_thermokinetic(value: str) -> list[tuple[str, str]]:
     return [("formulation", "thermokinetic" if _bool(value) else "standard")]
-
-
-_FLECSPH_FORCES = {"gravity": "uniform_gravity", "walls": "walls", "spherical_wall": "spherical_wall",
-                   "sphere_wall": "spherical_wall"}
 
 
 def _flecsph_forces(value: str) -> list[tuple[str, str]]:
     """``"walls:y,gravity"`` -> ``force = walls, uniform_gravity`` and ``force.walls.axes = y``."""
     kinds, out = [], []
+    names = _names("force")
     for item in value.split(","):
         name, _, arg = item.strip().partition(":")
         name = _kind_name(name)
         if not name or name == "none":
             continue
-        kind = _FLECSPH_FORCES.get(name, name)
+        kind = names.get(name, name)
         kinds.append(kind)
         if arg:
             out.append((f"force.{kind}.axes", arg.strip()))
     return [("force", ", ".join(kinds) or "none")] + out
 
 
-def _rename(native: str, mapping: dict | None = None):
+def _rename(native: str, convert=None):
     def translate(value: str) -> list[tuple[str, str]]:
-        if mapping is not None:
-            kind = _kind_name(value)
-            return [(native, mapping.get(kind, kind))]
-        return [(native, value)]
+        return [(native, convert(value) if convert else value)]
 
     return translate
 
 
-#: FleCSPH key -> function(value) -> [(native key, value), ...].  Generator
-#: options keep FleCSPH's names (``generator.lattice_nx``), so a generator
-#: documents them once.  Keys absent from this table are reported by name.
-FLECSPH_KEYS: dict[str, Any] = {
-    # time stepping
-    "initial_iteration": _rename("time.initial_iteration"),
-    "final_iteration": _rename("time.final_iteration"),
-    "initial_time": _rename("time.initial_time"),
-    "final_time": _rename("time.final_time"),
-    "initial_dt": _rename("time.initial_dt"),
-    "timestep_cfl_factor": _rename("time.cfl_factor"),
-    "adaptive_timestep": _rename("time.adaptive"),
-    # SPH
-    "sph_kernel": _flecsph_kernel,
-    "sph_sinc_index": _rename("kernel.n"),
-    "sph_eta": _rename("sph.eta"),
-    "sph_smoothing_length": _rename("sph.smoothing_length"),
-    "sph_variable_h": _rename("sph.variable_h"),
-    "sph_viscosity": _rename("viscosity", _FLECSPH_VISCOSITY),
-    "sph_viscosity_alpha": _rename("viscosity.alpha"),
-    "sph_viscosity_beta": _rename("viscosity.beta"),
-    "sph_viscosity_epsilon": _rename("viscosity.epsilon"),
-    "thermokinetic_formulation": _flecsph_thermokinetic,
-    # EOS
-    "eos_type": _rename("eos", _FLECSPH_EOS),
-    "poly_gamma": _rename("eos.gamma"),
-    # boundaries and forces
-    "periodic_boundary_x": _rename("boundary.periodic_x"),
-    "periodic_boundary_y": _rename("boundary.periodic_y"),
-    "periodic_boundary_z": _rename("boundary.periodic_z"),
-    "external_force_type": _flecsph_forces,
-    "gravity_acceleration_constant": _rename("force.uniform_gravity.g"),
-    "extforce_wall_powerindex": _rename("force.walls.power_index"),
-    "extforce_wall_steepness": _rename("force.walls.steepness"),
-    # output
-    "output_h5data_prefix": _rename("output.prefix"),
-    "initial_data_prefix": _rename("output.initial_data_prefix"),
-    "out_screen_every": _rename("output.screen_every"),
-    "out_scalar_every": _rename("output.scalar_every"),
-    "out_diagnostic_every": _rename("output.diagnostic_every"),
-    "out_h5data_every": _rename("output.h5data_every"),
-    "out_h5data_separate_iterations": _rename("output.separate_iterations"),
-}
-#: FleCSPH's initial-data keys: options of the selected generator, same names.
-FLECSPH_GENERATOR_KEYS = (
-    "nparticles", "lattice_nx", "sodtest_num", "equal_mass", "sph_separation",
-    "lattice_type", "domain_type", "box_length", "box_width", "box_height",
-    "sphere_radius", "density_profile", "rho_initial", "pressure_initial",
-    "uint_initial", "sedov_blast_energy", "sedov_blast_radius",
-    "noh_infall_velocity", "lattice_perturbation_amplitude", "flow_velocity",
-    "KH_density_ratio", "KH_A", "KH_lambda",
+def _positive_or_none(value: str) -> str:
+    """FleCSPH's 'if positive' (a time cadence, a limit): 0 or less means unset."""
+    return value if _number(value) > 0 else "none"
+
+
+def _final_time(value: str) -> list[tuple[str, str]]:
+    # FleCSPH stops at final_time only if it is positive (default_physics.h,
+    # termination_criteria); 0 or less: no limit in time
+    return [("time.final_time", value if _number(value) > 0 else repr(TIME_LIMIT))]
+
+
+def _final_iteration(value: str) -> list[tuple[str, str]]:
+    # FleCSPH: final_iteration > 0 stops after it; 0 or less: no limit in steps
+    return [("time.final_iteration", value if _number(value) > 0 else "none")]
+
+
+def _smoothing_length(value: str) -> list[tuple[str, str]]:
+    # FleCSPH's poisoned default -1: no constant smoothing length
+    return [("sph.smoothing_length", value if _number(value) > 0 else "none")]
+
+
+def _enable_fmm(value: str) -> list[tuple[str, str]]:
+    # FleCSPH's newtonian executable computes self-gravity by FMM when enable_fmm
+    return [("driver", "hydro_gravity")] if _bool(value) else []
+
+
+def _pressure_updates(value: str) -> list[tuple[str, str]]:
+    n = _number(value)
+    if n not in (1.0, 2.0):
+        raise ValueError("FleCSPH allows 1 or 2 passes")
+    if n == 2.0:
+        warnings.warn("pressure_updates_number = 2: flecsph updates the pressure once per force "
+                      "evaluation (kick-drift-kick); the second pass of FleCSPH's du/dt is not made",
+                      ConfigWarning, stacklevel=4)
+    return []
+
+
+def _evolve_internal_energy(value: str) -> list[tuple[str, str]]:
+    # checked against the EOS once it is known (RunConfigBase._flecsph_frozen_energy)
+    return [("sph.evolve_energy", _yes_no(value))]
+
+
+def _viscosity_delta(value: str) -> list[tuple[str, str]]:
+    if _number(value) != 1.0:
+        warnings.warn(f"sph_viscosity_delta = {value}: flecsph's cullen_dehnen weighs v_sig^2 and "
+                      "h^2 A equally (FleCSPH's default 1); the value is ignored", ConfigWarning, stacklevel=4)
+    return []
+
+
+@dataclass(frozen=True)
+class FlecsphKey:
+    """One key of FleCSPH's include/params.h and how flecsph reads it."""
+
+    name: str
+    ctype: str  # FleCSPH's type: int, real, bool, string, keyword
+    default: str  # FleCSPH's default, as a parameter-file value
+    meaning: str  # FleCSPH's meaning and units
+    to: Any = None  # core key: value -> [(native key, value), ...]
+    slots: tuple[str, ...] = ()  # component key: the slots whose component consumes it
+    unused: str = ""  # FleCSPH declares it and never uses it: why
+    note: str = ""  # where flecsph differs, and why
+    dialect_default: bool = False  # apply FleCSPH's default in FleCSPH-dialect files
+
+    @property
+    def status(self) -> str:
+        if self.unused:
+            return "moot" if self.note.startswith("moot") else "unused"
+        if self.to is not None and self.slots:
+            return "core+component"
+        return "component" if self.slots else "core"
+
+
+def _core(name, ctype, default, meaning, to, note="", dialect_default=False):
+    return FlecsphKey(name, ctype, default, meaning, to=to, note=note, dialect_default=dialect_default)
+
+
+def _comp(name, ctype, default, meaning, slots=("generator",), note=""):
+    return FlecsphKey(name, ctype, default, meaning, slots=tuple(slots), note=note)
+
+
+def _unused(name, ctype, default, meaning, why):
+    return FlecsphKey(name, ctype, default, meaning, unused=why)
+
+
+def _moot(name, ctype, default, meaning, why):
+    """FleCSPH uses the key, but a value in a file changes nothing flecsph does (why)."""
+    return FlecsphKey(name, ctype, default, meaning, unused=why, note="moot: " + why)
+
+
+_NEVER = "FleCSPH declares it in include/params.h and never uses it"
+_UNREAD = "FleCSPH declares it in include/params.h but its parser does not read it (an unknown key to FleCSPH) and no code uses it"
+
+#: every key of FleCSPH's include/params.h (107 names declared; the issue counts 104)
+FLECSPH_TABLE: tuple[FlecsphKey, ...] = (
+    # time stepping and iterations
+    _core("initial_iteration", "int", "0", "step number of the initial data", _rename("time.initial_iteration")),
+    FlecsphKey("final_iteration", "int", "0", "stop after this step; 0 or less: no limit (the wvt "
+               "executable: the number of WVT iterations)", to=_final_iteration, slots=("generator",),
+               dialect_default=True),
+    _core("initial_time", "int", "0", "time of the initial data",
+          _rename("time.initial_time"),
+          note="FleCSPH declares it int64 (a value 0.5 is read as 0); flecsph reads a real"),
+    _core("final_time", "real", "0.0", "stop when the time exceeds it; 0 or less: no limit", _final_time,
+          dialect_default=True),
+    _core("initial_dt", "real", "0.001", "first (or fixed) time step", _rename("time.initial_dt")),
+    _core("timestep_cfl_factor", "real", "0.25", "Courant factor of the adaptive step",
+          _rename("time.cfl_factor"), dialect_default=True),
+    _core("adaptive_timestep", "bool", "no", "adapt the time step (CFL)", _rename("time.adaptive", _yes_no),
+          dialect_default=True),
+    _core("pressure_updates_number", "int", "1", "passes of du/dt (de/dt) per step to update P (1 or 2)",
+          _pressure_updates, note="flecsph makes one pass (kick-drift-kick); 2 is accepted with a warning"),
+    # particle number and density
+    _comp("nparticles", "int", "1000", "global number of particles (FleCSPH's generators overwrite it "
+          "from the lattice)", note="used by generators that take a count (stars); a lattice generator "
+          "computes it, as FleCSPH's do"),
+    _comp("lattice_nx", "int", "100", "particles along the domain's length: spacing "
+          "box_length / (lattice_nx - 1) or 2 sphere_radius / (lattice_nx - 1) (KH: box_length / lattice_nx)"),
+    _core("sph_eta", "real", "1.5", "h = sph_eta * kernel width * (m/rho)^(1/D)", _rename("sph.eta")),
+    _core("sph_smoothing_length", "real", "-1.0", "a constant smoothing length (poisoned default: none)",
+          _smoothing_length),
+    _moot("sph_separation", "real", "-1.0", "lattice spacing (some initial data)",
+          "FleCSPH's generators overwrite it from lattice_nx (SET_PARAM in set_derived_params), so a value "
+          "in a file has no effect there either"),
+    _core("sph_kernel", "keyword", "wendland_c4", "the kernel (cubic spline, quintic spline, wendland c2/c4/c6, "
+          "gaussian, super gaussian, sinc_ker)", _select("kernel")),
+    _core("sph_sinc_index", "real", "4.0", "power index n of the sinc kernel", _rename("kernel.n")),
+    _core("sph_update_uniform_h", "bool", "no", "with constant h: recompute the uniform h = mean of "
+          "sph_eta (m/rho)^(1/D) every step", _rename("sph.update_uniform_h", _yes_no)),
+    _core("sph_variable_h", "bool", "no", "per-particle h (Rosswog 2009 eq. 51)",
+          _rename("sph.variable_h", _yes_no), dialect_default=True),
+    # geometry
+    _comp("domain_type", "int", "0", "0: box, 1: sphere (circle in 2D)"),
+    _comp("box_length", "real", "3.0", "extent along x (length); walls:x sit at +-box_length/2"),
+    _comp("box_width", "real", "1.0", "extent along y (length); walls:y sit at +-box_width/2"),
+    _comp("box_height", "real", "1.0", "extent along z (length); walls:z sit at +-box_height/2"),
+    _comp("sphere_radius", "real", "1.0", "radius of a spherical domain (length)", slots=("generator", "force")),
+    # boundary conditions
+    _unused("do_boundaries", "bool", "no", "(no description in FleCSPH)", _NEVER),
+    _unused("stop_boundaries", "bool", "no", "(no description in FleCSPH)", _NEVER),
+    _unused("reflect_boundaries", "bool", "no", "(no description in FleCSPH)", _NEVER),
+    _core("periodic_boundary_x", "bool", "no", "periodic along x", _rename("boundary.periodic_x", _yes_no)),
+    _core("periodic_boundary_y", "bool", "no", "periodic along y", _rename("boundary.periodic_y", _yes_no)),
+    _core("periodic_boundary_z", "bool", "no", "periodic along z", _rename("boundary.periodic_z", _yes_no)),
+    _moot("lattice_mismatch_tolerance", "real", "0.05", "tolerated mismatch of two lattice blocks at a "
+          "periodic face, in units of the spacing (sodtube, RT)",
+          "flecsph's lattices tile whole periods of each block exactly, so there is no mismatch to tolerate"),
+    # i/o
+    _core("initial_data_prefix", "string", "initial_data", "generators write <prefix>.h5part; evolution "
+          "executables read it", _rename("output.initial_data_prefix"),
+          note="flecsph run generates in memory; initial_data = <prefix>.h5part reads a file"),
+    _moot("modify_initial_data", "bool", "no", "sedov generator: re-set h and u of the particles of "
+          "initial_data_prefix instead of making a lattice",
+          "not implemented: flecsph's generators always make new particles (read a file with initial_data)"),
+    _core("output_h5data_prefix", "string", "output_data", "snapshots go to <prefix>.h5part",
+          _rename("output.prefix")),
+    _core("out_screen_every", "int", "1", "screen output every this many steps", _rename("output.screen_every")),
+    _core("out_screen_dt", "real", "0", "screen output by time; if positive, overrides out_screen_every",
+          _rename("output.screen_dt", _positive_or_none)),
+    _core("out_scalar_every", "int", "10", "scalar reductions every this many steps",
+          _rename("output.scalar_every")),
+    _core("out_scalar_dt", "real", "0", "scalar reductions by time; if positive, overrides out_scalar_every",
+          _rename("output.scalar_dt", _positive_or_none)),
+    _core("out_diagnostic_every", "int", "0", "diagnostic output every this many steps",
+          _rename("output.diagnostic_every"), dialect_default=True),
+    _core("out_h5data_every", "int", "10", "snapshot every this many steps", _rename("output.h5data_every")),
+    _core("out_h5data_dt", "real", "0", "snapshot by time; if positive, overrides out_h5data_every",
+          _rename("output.h5data_dt", _positive_or_none)),
+    _core("out_h5data_separate_iterations", "bool", "no", "one H5part file per snapshot",
+          _rename("output.separate_iterations", _yes_no)),
+    # WVT relaxation (Diehl et al. 2015; Arth et al. 2019)
+    _comp("wvt_method", "string", "arth", "WVT pseudo-force: arth or diehl"),
+    _comp("wvt_boundary", "string", "reflective", "WVT boundary: reflective or frozen"),
+    _comp("wvt_mu", "real", "1.e-3", "step of a WVT iteration, in units of h"),
+    _comp("wvt_ngb", "real", "120", "desired number of neighbours"),
+    _comp("wvt_convergence_check", "bool", "yes", "stop when converged"),
+    _comp("wvt_convergence_point", "real", "1.0", "converged when fewer than this percentage of particles "
+          "moved more than 1e-3 of the mean spacing in one iteration"),
+    _comp("wvt_h_ngb", "bool", "no", "smoothing length from the number of neighbours"),
+    _comp("wvt_cool_down", "int", "0", "extra iterations with decreasing wvt_mu"),
+    _unused("wvt_set_boundary", "bool", "yes", "switch for the WVT boundary", _UNREAD),
+    _comp("wvt_radius", "real", "1.0", "radius of the WVT boundary (length)"),
+    # equation of state
+    _core("eos_type", "keyword", "ideal fluid", "the EOS: ideal fluid, polytropic, white dwarf (wd), "
+          "piecewise polytropic (ppt), no eos (none)", _select("eos")),
+    _unused("eos_tab_file_path", "string", ".", "file of a tabulated EOS", _NEVER),
+    _comp("poly_gamma", "real", "1.4", "adiabatic (polytropic) index", slots=("eos", "force")),
+    _comp("poly_gamma2", "real", "2.5", "second index of the piecewise polytrope", slots=("eos",)),
+    _comp("ppt_density_thr", "real", "5e+14", "threshold density of the piecewise polytrope", slots=("eos",)),
+    # viscosity
+    _core("sph_viscosity", "keyword", "constant", "constant (Monaghan) or cullen (Cullen & Dehnen 2010)",
+          _select("viscosity")),
+    _comp("sph_viscosity_alpha", "real", "1.0", "alpha (constant); minimum alpha (cullen)", slots=("viscosity",)),
+    _comp("sph_viscosity_beta", "real", "2.0", "beta (constant)", slots=("viscosity",)),
+    _comp("sph_viscosity_epsilon", "real", "0.01", "epsilon of mu_ab (units of h^2)", slots=("viscosity",)),
+    _comp("sph_viscosity_alpha_max", "real", "1.0", "cullen: maximum alpha", slots=("viscosity",)),
+    _comp("sph_viscosity_l", "real", "0.05", "cullen: decay, tau = h / (2 l v_sig)", slots=("viscosity",)),
+    _core("sph_viscosity_delta", "real", "1.0", "cullen: weight of v_sig^2 against h^2 A in alpha_loc",
+          _viscosity_delta, note="flecsph's cullen_dehnen has 1 (FleCSPH's default); another value warns"),
+    # gravity
+    _core("enable_fmm", "bool", "no", "self-gravity by the fast multipole method (newtonian executable)",
+          _enable_fmm, note="flecsph: driver = hydro_gravity"),
+    _core("fmm_macangle", "real", "0.0", "multipole acceptance angle (0: exact sum)", _rename("gravity.theta"),
+          dialect_default=True,
+          note="FleCSPH accepts a cell when its size over the distance is below the angle; flecsph when "
+               "(r_A + r_B) < theta d"),
+    _unused("fmm_max_cell_mass", "real", "0.", "maximum mass per cell", _UNREAD),
+    # relaxation: f = -(beta + gamma v^2) v and a short-range repulsion
+    _comp("relaxation_steps", "int", "0", "apply the relaxation terms for this many steps",
+          slots=("force", "generator")),
+    _comp("relaxation_beta", "real", "1.e-6", "drag coefficient beta (1/time)", slots=("force", "generator")),
+    _comp("relaxation_gamma", "real", "0.0", "drag coefficient gamma (1/length)", slots=("force", "generator")),
+    _comp("relaxation_repulsion_radius", "real", "0.25", "repulsion acts within this fraction of h_ab",
+          slots=("force", "generator")),
+    _comp("relaxation_repulsion_gamma", "real", "0.0", "repulsion strength", slots=("force", "generator")),
+    _core("evolve_internal_energy", "bool", "yes", "evolve u (or e); no: keep it", _evolve_internal_energy),
+    # external forces
+    _core("thermokinetic_formulation", "bool", "yes", "evolve the total energy e = u + v^2/2",
+          _flecsph_thermokinetic, dialect_default=True),
+    _core("external_force_type", "string", "none", "comma-separated forces: walls:<axes>, gravity, "
+          "spherical density support, airfoil, ...", _flecsph_forces),
+    _comp("zero_potential_poison_value", "real", "0.0", "potential returned by forces without one",
+          slots=("force",)),
+    _comp("extforce_wall_powerindex", "real", "5.0", "power index n of the wall potential", slots=("force",)),
+    _comp("extforce_wall_steepness", "real", "1e12", "steepness A of the wall potential", slots=("force",)),
+    _comp("mesa_rim_width", "real", "0.25", "mesa profile: width of the rim, a fraction of the radius",
+          slots=("generator", "force")),
+    _comp("gravity_acceleration_constant", "real", "9.81", "uniform gravitational acceleration",
+          slots=("force", "generator")),
+    FlecsphKey("gravitational_constant", "real", "1", "Newton's G in the run's units", to=_rename("gravity.G"),
+               slots=("force",), dialect_default=True),
+    _comp("orbital_separation", "real", "2.5e9", "NS-WD binary: orbital separation (cm)", slots=("force",)),
+    _comp("mass_neutron_star", "real", repr(1.26 * 1.988435e33), "NS-WD binary: neutron star mass (g)", slots=("force",)),
+    _comp("mass_white_dwarf", "real", repr(1.10 * 1.988435e33), "NS-WD binary: white dwarf mass (g)", slots=("force",)),
+    # specific apps
+    _comp("sodtest_num", "int", "1", "which Sod test (1..6)"),
+    _comp("equal_mass", "bool", "yes", "equal-mass particles (else equal spacing)"),
+    _comp("density_profile", "string", "constant", "spherical profile: constant, parabolic, mesa, from file",
+          slots=("generator", "force")),
+    _comp("input_density_file", "string", "", "radial density profile file (density_profile = from file)",
+          slots=("generator", "force")),
+    _comp("rho_initial", "real", "1.0", "characteristic density", slots=("generator", "force", "eos")),
+    _comp("pressure_initial", "real", "1.0", "characteristic pressure", slots=("generator", "force", "eos")),
+    _moot("uint_initial", "real", "1.0", "characteristic specific internal energy",
+          "FleCSPH's generators overwrite it with pressure_initial / ((poly_gamma - 1) rho_initial) before "
+          "using it; flecsph's derive u from pressure_initial the same way"),
+    _comp("sedov_blast_energy", "real", "1.0", "Sedov: total injected energy"),
+    _comp("sedov_blast_radius", "real", "0.05", "Sedov: energy into the particles with r < sedov_blast_radius "
+          "(a length: FleCSPH's code; its comment says spacings)"),
+    _comp("noh_infall_velocity", "real", "0.1", "Noh: infall speed"),
+    _comp("lattice_type", "int", "0", "0: rectangular, 1: hcp, 2: fcc, 3: icosahedral shells, 4: random"),
+    _comp("lattice_perturbation_amplitude", "real", "0.0", "Gaussian perturbation of the lattice, sigma in "
+          "units of the smoothing length"),
+    _comp("flow_velocity", "real", "0.0", "initial flow velocity (KH: shear; wind tunnel: inflow)"),
+    _comp("density_ratio", "real", "2.0", "KH, RT: density ratio of the two fluids"),
+    _comp("KH_A", "real", "0.025", "KH: amplitude of the seed velocity"),
+    _comp("KH_lambda", "real", "0.16666666666666666", "KH: wavelength of the seed"),
+    _comp("rt_perturbation_amplitude", "real", "0.2", "RT: amplitude of the velocity perturbation"),
+    _comp("rt_perturbation_stripe_width", "real", "0.1", "RT: width of the perturbed stripe"),
+    _comp("rt_perturbation_mode", "real", "1", "RT: number of cusps"),
+    # airfoil
+    _comp("airfoil_size", "real", "2.0", "airfoil chord (length)", slots=("force",)),
+    _comp("airfoil_thickness", "real", "0.05", "airfoil thickness, a fraction of the chord", slots=("force",)),
+    _comp("airfoil_camber", "real", "0.1", "airfoil camber, a fraction of the chord", slots=("force",)),
+    _comp("airfoil_anchor_x", "real", "-1.0", "x of the airfoil's leading edge", slots=("force",)),
+    _comp("airfoil_anchor_y", "real", "0.0", "y of the airfoil's leading edge", slots=("force",)),
+    _comp("airfoil_attack_angle", "real", "0.0", "angle of attack (degrees)", slots=("force",)),
 )
-for _key in FLECSPH_GENERATOR_KEYS:
-    FLECSPH_KEYS[_key] = _rename(f"generator.{_key}")
+
+#: FleCSPH key -> its row
+FLECSPH_KEYS: dict[str, FlecsphKey] = {row.name: row for row in FLECSPH_TABLE}
+#: FleCSPH's default of every key, as a parameter-file value
+FLECSPH_DEFAULTS: dict[str, str] = {row.name: row.default for row in FLECSPH_TABLE}
+
+#: options of components whose plugins do not declare ``flecsph_keys`` yet (their
+#: owners may move these into the classes): (slot, kind) -> {FleCSPH key: option}
+_FALLBACK_KEYS = {
+    ("viscosity", "monaghan"): {"sph_viscosity_alpha": "alpha", "sph_viscosity_beta": "beta",
+                                "sph_viscosity_epsilon": "epsilon"},
+    ("viscosity", "cullen_dehnen"): {"sph_viscosity_alpha": "alpha_min", "sph_viscosity_alpha_max": "alpha_max",
+                                     "sph_viscosity_l": "decay", "sph_viscosity_epsilon": "epsilon"},
+}
+
+#: a component key in a translated entry: ``@flecsph.<key>``, routed when the kinds are known
+_ROUTE = "@flecsph."
+
+
+def component_keys(cls, slot: str | None = None) -> dict[str, str]:
+    """The FleCSPH keys a component class consumes: its ``flecsph_keys`` (or the fallback)."""
+    slot = slot or cls.slot
+    keys = dict(_FALLBACK_KEYS.get((slot, cls.name), {}))
+    keys.update(getattr(cls, "flecsph_keys", {}) or {})
+    return keys
 
 
 def translate_flecsph(entries: list[ParamEntry]) -> list[ParamEntry]:
-    """Map FleCSPH keys onto native ones; other keys pass through unchanged."""
+    """Map FleCSPH keys onto native ones; other keys pass through unchanged.
+
+    Core keys become native keys; component keys become ``@flecsph.<key>`` entries,
+    routed to the selected components by :func:`route_flecsph` (their kinds may be
+    set later, by ``--set``); unused keys are dropped with a warning.
+    """
     out = []
     for e in entries:
-        fn = FLECSPH_KEYS.get(e.key)
-        if fn is None:
+        row = FLECSPH_KEYS.get(e.key)
+        if row is None:
             out.append(e)
             continue
+        if row.unused:
+            if not e.flecsph_default:
+                warnings.warn(f"{e.where}: {e.key} = {e.value!r}: {row.unused}; ignored", ConfigWarning,
+                              stacklevel=3)
+            continue
+        if row.slots:
+            out.append(replace(e, key=_ROUTE + e.key, written=e.written or e.key))
+            if row.to is None:
+                continue
         try:
-            translated = fn(e.value)
+            translated = row.to(e.value)
         except ValueError as exc:
             raise ConfigError(f"{e.where}: {e.written or e.key} = {e.value!r}: {exc}") from None
         for key, value in translated:
@@ -369,12 +665,183 @@ def translate_flecsph(entries: list[ParamEntry]) -> list[ParamEntry]:
     # a native key may be given twice through two FleCSPH spellings
     seen: dict[str, ParamEntry] = {}
     for e in out:
-        if e.key in seen and seen[e.key].file == e.file:
+        if e.key in seen and seen[e.key].file == e.file and not (e.flecsph_default or seen[e.key].flecsph_default):
             raise ConfigError(
                 f"{e.where}: {e.written or e.key} sets {e.key}, already set at {seen[e.key].describe()}"
             )
         seen[e.key] = e
     return out
+
+
+def is_flecsph_dialect(entries: list[ParamEntry]) -> bool:
+    """A file in FleCSPH's dialect: some FleCSPH key, and no dotted native key."""
+    return any(e.key in FLECSPH_KEYS for e in entries) and not any("." in e.key for e in entries)
+
+
+def flecsph_defaults(entries: list[ParamEntry], file: str) -> list[ParamEntry]:
+    """FleCSPH's defaults of the keys a FleCSPH-dialect file leaves out (see above)."""
+    given = {e.key for e in entries}
+    out = []
+    for row in FLECSPH_TABLE:
+        if row.name in given or row.unused:
+            continue
+        if row.dialect_default or row.slots:
+            out.append(ParamEntry(row.name, row.default, file, 0, flecsph_default=True))
+    return out
+
+
+def _selected_kinds(entries: list[ParamEntry], reg: Registry) -> dict[str, list[str]]:
+    kinds: dict[str, list[str]] = {}
+    for slot in reg.slots():
+        chosen = [e for e in entries if e.key == slot]
+        if chosen:
+            value = chosen[-1].value
+            names = [_kind_name(k) for k in value.split(",")] if slot in MULTI_SLOTS else [_kind_name(value)]
+            kinds[slot] = [k for k in names if k and k != "none" and k in reg.kinds(slot)]
+        elif DEFAULT_KINDS.get(slot) in reg.kinds(slot):
+            kinds[slot] = [DEFAULT_KINDS[slot]]
+        else:
+            kinds[slot] = []
+    return kinds
+
+
+#: FleCSPH keys that switch a component on: key -> (slot, kind), when its value is positive
+_SWITCHES = {"relaxation_steps": ("force", "relaxation")}
+
+
+def _add_selected_by_keys(routed, rest, reg):
+    """FleCSPH applies its relaxation terms when relaxation_steps > 0, with no
+    external_force_type entry: select the component such a key switches on."""
+    for e in routed:
+        fkey = e.key[len(_ROUTE):]
+        if fkey not in _SWITCHES or e.flecsph_default:
+            continue
+        slot, kind = _SWITCHES[fkey]
+        try:
+            on = float(e.value) > 0
+        except ValueError:
+            raise ConfigError(f"{e.describe()}: not a number") from None
+        if not on or kind not in reg.kinds(slot):
+            continue
+        chosen = [x for x in rest if x.key == slot]
+        if chosen:
+            last = chosen[-1]
+            kinds = [_kind_name(k) for k in last.value.split(",") if k.strip() and _kind_name(k) != "none"]
+            if kind not in kinds:
+                rest = [x for x in rest if x is not last] + [replace(last, value=", ".join(kinds + [kind]))]
+        else:
+            rest = rest + [replace(e, key=slot, value=kind)]
+    return rest
+
+
+def route_flecsph(entries: list[ParamEntry], registry: Registry | None = None) -> list[ParamEntry]:
+    """Hand the FleCSPH component keys (``@flecsph.<key>``) to the selected components.
+
+    Each selected component of a key's slots that declares it (``flecsph_keys``)
+    receives it; :meth:`Component.from_flecsph` turns the keys into its options.  A
+    native key given as well wins (an explicit ``generator.lattice_nx`` or ``--set``).
+    A key no selected component takes is reported (FleCSPH passes every key to every
+    program) unless it is one of FleCSPH's defaults.
+    """
+    reg = registry or get_registry()
+    routed = [e for e in entries if e.key.startswith(_ROUTE)]
+    if not routed:
+        return entries
+    rest = [e for e in entries if not e.key.startswith(_ROUTE)]
+    rest = _add_selected_by_keys(routed, rest, reg)
+    native = {e.key for e in rest}
+    kinds = _selected_kinds(rest, reg)
+    used: set[str] = set()
+    added: list[ParamEntry] = []
+    for slot in reg.slots():
+        for kind in kinds.get(slot, []):
+            cls = reg.get(slot, kind)
+            keys = component_keys(cls, slot)
+            mine = [e for e in routed if e.key[len(_ROUTE):] in keys
+                    and slot in FLECSPH_KEYS[e.key[len(_ROUTE):]].slots]
+            if not mine:
+                continue
+            given = {e.key[len(_ROUTE):]: e.value for e in mine}
+            source = {e.key[len(_ROUTE):]: e for e in mine}
+            try:
+                options = cls.from_flecsph(given, FLECSPH_DEFAULTS)
+            except ValueError as exc:
+                first = next((e for e in mine if not e.flecsph_default), mine[0])
+                raise ConfigError(f"{first.describe()}: {slot} {kind}: {exc}") from None
+            prefix = f"{slot}.{kind}." if slot in MULTI_SLOTS else f"{slot}."
+            by_option = {opt: key for key, opt in keys.items()}
+            for opt, value in options.items():
+                key = prefix + opt
+                if key in native:
+                    continue
+                fkey = by_option.get(opt)
+                src = source.get(fkey) if fkey else None
+                if src is None:  # a derived option: name the keys it came from
+                    src = next((e for e in mine if not e.flecsph_default), mine[0])
+                added.append(replace(src, key=key, value=str(value), written=src.written or src.key))
+            used.update(e.key for e in mine)
+    for e in routed:
+        if e.key in used or e.flecsph_default:
+            continue
+        fkey = e.key[len(_ROUTE):]
+        if FLECSPH_KEYS[fkey].to is not None:  # also a core key: it was used there
+            continue
+        slots = FLECSPH_KEYS[fkey].slots
+        chosen = [f"{s} {k!r}" for s in slots for k in kinds.get(s, [])]
+        who = " or ".join(chosen) if chosen else "any selected component (no " + " or ".join(slots) + " selected)"
+        warnings.warn(f"{e.describe()}: FleCSPH key {fkey} is not used by {who}; ignored",
+                      ConfigWarning, stacklevel=3)
+    return rest + added
+
+
+def flecsph_key_table() -> str:
+    """The Markdown table of every FleCSPH key and how flecsph reads it (docs/flecsph_keys.md)."""
+    reg = get_registry()
+    lines = [
+        "# FleCSPH's parameter keys in flecsph",
+        "",
+        "Generated from the code by `python -m flecsph.core.config --flecsph-keys` "
+        "(`flecsph.core.config.flecsph_key_table()`); a test checks that this file equals it.",
+        "Every key of FleCSPH's `include/params.h` (" + str(len(FLECSPH_TABLE)) + " names) is read. "
+        "*core*: a native key; *component*: consumed by the selected component that declares it "
+        "(`Component.flecsph_keys`); *unused*: FleCSPH declares it and never uses it (a warning says so); "
+        "*moot*: FleCSPH uses it, but a value in a file changes nothing (a warning says why).",
+        "In a file in FleCSPH's dialect (FleCSPH keys, no dotted native key), a key left out takes "
+        "FleCSPH's default.",
+        "",
+        "| FleCSPH key | type | FleCSPH default | meaning (FleCSPH) | flecsph | notes |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in FLECSPH_TABLE:
+        if row.unused:
+            target = "accepted, warning (moot)" if row.status == "moot" else "unused: warning"
+        elif row.slots:
+            takers = []
+            for slot in row.slots:
+                for kind in reg.kinds(slot):
+                    cls = reg.get(slot, kind)
+                    opt = component_keys(cls, slot).get(row.name)
+                    if opt is not None:
+                        where = f"{slot}.{kind}.{opt}" if slot in MULTI_SLOTS else f"{slot} {kind}: {opt}"
+                        takers.append(where)
+            target = "; ".join(takers) or "(no installed component)"
+        else:
+            target = _core_targets(row)
+        note = row.unused if row.unused else row.note
+        cells = [f"`{row.name}`", row.ctype, f"`{row.default}`", row.meaning, target, note]
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _core_targets(row: FlecsphKey) -> str:
+    samples = {"bool": "yes", "int": "1", "real": "1.0", "string": "x", "keyword": row.default}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            keys = [k for k, _ in row.to(samples.get(row.ctype, row.default))]
+    except ValueError:
+        keys = []
+    return ", ".join(f"`{k}`" for k in dict.fromkeys(keys)) or "(checked, no native key)"
 
 
 # ---------------------------------------------------------------------------
@@ -509,6 +976,22 @@ class OutputOptions(Section):
     def _safe_folder(cls, value):
         return None if value is None else check_output_path(value, "output.checkpoint_dir", folder=True)
 
+    screen_dt: Optional[float] = Field(
+        None, ge=LENGTH_RANGE[0], le=TIME_LIMIT,
+        description="A progress line every this much time; when set it replaces screen_every "
+                    "(FleCSPH out_screen_dt; none: by step only; 1e-30 to 1e30).",
+    )
+    scalar_dt: Optional[float] = Field(
+        None, ge=LENGTH_RANGE[0], le=TIME_LIMIT,
+        description="A scalar-log row every this much time; when set it replaces scalar_every "
+                    "(FleCSPH out_scalar_dt; none: by step only; 1e-30 to 1e30).",
+    )
+    scalar_format: Literal["flecsph", "flecsph_reductions"] = Field(
+        "flecsph",
+        description="flecsph: <prefix>.scalars.dat, flecsph's columns; flecsph_reductions: "
+                    "scalar_reductions.dat beside the output with FleCSPH's columns (its analysis "
+                    "scripts read it).",
+    )
     h5data_every: int = Field(10, ge=0, description="Snapshot every this many steps (0: never).")
     scalar_every: int = Field(10, ge=0, description="Scalar log every this many steps (0: never).")
     screen_every: int = Field(1, ge=0, description="Progress line every this many steps (0: never).")
@@ -533,6 +1016,17 @@ class SPHOptions(Section):
     smoothing_length: Optional[float] = Field(
         None, ge=LENGTH_RANGE[0], le=LENGTH_RANGE[1],
         description="A constant smoothing length (support radius; 1e-30 to 1e30); none: from eta.",
+    )
+    update_uniform_h: bool = Field(
+        False,
+        description="With variable_h = no: recompute the one h of all particles every step as the mean "
+                    "of eta * kernel width * (m/rho)^(1/D) (FleCSPH sph_update_uniform_h).",
+    )
+    evolve_energy: bool = Field(
+        True,
+        description="Evolve the energy variable (FleCSPH evolve_internal_energy); no: keep u as given, "
+                    "which flecsph does with a barotropic EOS (polytrope, white_dwarf, ...), where P "
+                    "depends on rho alone.",
     )
 
 
@@ -674,6 +1168,18 @@ class RunConfigBase(BaseModel):
                         f"{slot} {sel.kind!r} supports dimensions {cls.dimensions}, "
                         f"not dimension = {self.dimension}"
                     )
+        return self
+
+    @model_validator(mode="after")
+    def _frozen_energy_needs_a_barotropic_eos(self):
+        eos = getattr(self, "eos", None)
+        if eos is None or self.sph.evolve_energy:
+            return self
+        cls = get_registry().get("eos", eos.kind)
+        if not getattr(cls, "barotropic", False):
+            raise ValueError(f"sph.evolve_energy = no keeps u fixed, which flecsph does with a barotropic "
+                             f"EOS only (P from rho alone); eos {eos.kind!r} needs u evolved: select a "
+                             f"barotropic eos (polytrope, white_dwarf, no_eos) or evolve the energy")
         return self
 
     @model_validator(mode="after")
@@ -890,7 +1396,7 @@ def _nest(entries: list[ParamEntry], reg: Registry) -> tuple[dict, dict[str, Par
                 raise ConfigError(f"{e.describe()}: set '{head} = <kind>' to select a {head} before giving its options")
             params = reg.get(head, sel).Params.model_fields
             if rest not in params:
-                if e.written and e.written in FLECSPH_GENERATOR_KEYS + ("poly_gamma", "sph_sinc_index"):
+                if e.written and e.written in FLECSPH_KEYS:
                     # FleCSPH passes every key to every program; a key the selected
                     # component does not use is reported, not silently dropped.
                     warnings.warn(
@@ -928,6 +1434,7 @@ def _entry_for(loc: tuple, by_key: dict[str, ParamEntry], reg: Registry) -> tupl
 def validate_entries(entries: list[ParamEntry], registry: Registry | None = None):
     """Validate parsed (and translated) entries into a RunConfig."""
     reg = registry or get_registry()
+    entries = route_flecsph(entries, reg)
     data, by_key = _nest(entries, reg)
     for slot in MULTI_SLOTS:
         if slot in data:
@@ -970,6 +1477,8 @@ def load_config(path=None, overrides=(), text: str | None = None, registry: Regi
         entries = parse_file(path)
     else:
         entries = []
+    if is_flecsph_dialect(entries):
+        entries = entries + flecsph_defaults(entries, str(path or "<text>"))
     entries = translate_flecsph(entries)
     entries = merge(entries, translate_flecsph(parse_overrides(overrides)))
     cfg = validate_entries(entries, registry)
@@ -1022,3 +1531,12 @@ def dump_config(cfg) -> str:
             if v is not None:
                 out.append(f"{name}.{k} = {_format(v)}")
     return "\n".join(out) + "\n"
+
+
+if __name__ == "__main__":  # python -m flecsph.core.config --flecsph-keys > docs/flecsph_keys.md
+    import sys
+
+    if sys.argv[1:] == ["--flecsph-keys"]:
+        sys.stdout.write(flecsph_key_table())
+    else:
+        sys.exit("usage: python -m flecsph.core.config --flecsph-keys")

@@ -40,6 +40,8 @@ class Ideal(EquationOfState):
     citation = "Rosswog S., New Astron. Rev. 53, 78 (2009), sec. 2.3; Price D.J., J. Comput. Phys. 231, 759 (2012)"
     Params = IdealParams
     barotropic = False
+    flecsph_names = ("ideal_fluid", "ideal")
+    flecsph_keys = {"poly_gamma": "gamma"}
 
     @staticmethod
     def pressure(rho, u, args):

@@ -69,6 +69,25 @@ class Polytrope(EquationOfState):
     """
 
     name = "polytrope"
+    flecsph_names = ("polytropic", "polytrope")
+    flecsph_keys = {"poly_gamma": "gamma", "pressure_initial": "K", "rho_initial": "K"}
+
+    @classmethod
+    def from_flecsph(cls, given, defaults):
+        """``poly_gamma`` is gamma; K = pressure_initial / rho_initial^poly_gamma.
+
+        FleCSPH's polytropic EOS keeps each particle's adiabat K_a = P_a / rho_a^gamma of
+        the initial data; flecsph's polytrope has one K, FleCSPH's for initial data at
+        ``pressure_initial`` and ``rho_initial`` (all FleCSPH samples that use it)."""
+        out = {}
+        gamma = float(given.get("poly_gamma", defaults["poly_gamma"]))
+        if "poly_gamma" in given:
+            out["gamma"] = given["poly_gamma"]
+        if "pressure_initial" in given or "rho_initial" in given:
+            p0 = float(given.get("pressure_initial", defaults["pressure_initial"]))
+            rho0 = float(given.get("rho_initial", defaults["rho_initial"]))
+            out["K"] = repr(p0 / rho0**gamma)
+        return out
     summary = "polytrope P = K rho^gamma (barotropic)"
     citation = "Chandrasekhar S., An Introduction to the Study of Stellar Structure (1939), ch. IV"
     Params = PolytropeParams
@@ -124,6 +143,27 @@ class TwoPiecePolytrope(EquationOfState):
     """
 
     name = "two_piece_polytrope"
+    flecsph_names = ("ppt", "piecewise_polytropic")
+    flecsph_keys = {"poly_gamma": "gamma1", "poly_gamma2": "gamma2", "ppt_density_thr": "rho_t",
+                    "pressure_initial": "K1", "rho_initial": "K1"}
+
+    @classmethod
+    def from_flecsph(cls, given, defaults):
+        """FleCSPH's piecewise polytrope (eos_ppt): gamma1 = poly_gamma, gamma2 = poly_gamma2,
+        rho_t = ppt_density_thr, and K1 from pressure_initial at rho_initial (eos.h
+        compute_adiabatic: K1 = P / rho^gamma1 below rho_t, K2 rho_t^(gamma2 - gamma1) above)."""
+        out = {}
+        for key, opt in (("poly_gamma", "gamma1"), ("poly_gamma2", "gamma2"), ("ppt_density_thr", "rho_t")):
+            if key in given:
+                out[opt] = given[key]
+        g1 = float(given.get("poly_gamma", defaults["poly_gamma"]))
+        g2 = float(given.get("poly_gamma2", defaults["poly_gamma2"]))
+        thr = float(given.get("ppt_density_thr", defaults["ppt_density_thr"]))
+        p0 = float(given.get("pressure_initial", defaults["pressure_initial"]))
+        rho0 = float(given.get("rho_initial", defaults["rho_initial"]))
+        k1 = p0 / rho0**g1 if rho0 < thr else p0 / rho0**g2 * thr ** (g2 - g1)
+        out["K1"] = repr(k1)
+        return out
     summary = "two polytropes joined at rho_t, P and u continuous (barotropic)"
     citation = (
         "Read J.S., Lackey B.D., Owen B.J., Friedman J.L., Phys. Rev. D 79, 124032 (2009), sec. II"

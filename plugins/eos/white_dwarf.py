@@ -155,6 +155,7 @@ class WhiteDwarf(EquationOfState):
     """
 
     name = "white_dwarf"
+    flecsph_names = ("white_dwarf", "wd")
     summary = "zero-temperature degenerate electron gas of any relativity (Chandrasekhar 1935), CGS"
     citation = (
         "Chandrasekhar S., MNRAS 95, 207 (1935); Chandrasekhar S., An Introduction "

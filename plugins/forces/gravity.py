@@ -45,6 +45,8 @@ class UniformGravity(Force):
     summary = "uniform gravitational field -g along an axis (default -y, -x in 1D)"
     citation = "FleCSPH include/physics/eforce.h, force_gravity (Loiseau et al. 2020, eq. 2)"
     Params = UniformGravityParams
+    flecsph_names = ("gravity",)
+    flecsph_keys = {"gravity_acceleration_constant": "g"}
 
     def args(self) -> tuple[float, ...]:
         axis = -1.0 if self.params.axis == "auto" else float(axis_index(self.params.axis))

@@ -107,6 +107,11 @@ class Walls(Force):
     summary = "repulsive walls A d^n outside the faces of a box, per axis (FleCSPH walls:xyz)"
     citation = "FleCSPH include/physics/eforce.h, force_square_well (Loiseau et al. 2020)"
     Params = WallsParams
+    flecsph_names = ("walls",)
+    # FleCSPH's walls sit at +-box_length/2, ... (eforce.h acceleration_square_well): the
+    # faces of its generators' centred boxes; flecsph's walls bind to the initial data's
+    # box, the same faces for every FleCSPH generator, wherever flecsph puts the origin
+    flecsph_keys = {"extforce_wall_powerindex": "power_index", "extforce_wall_steepness": "steepness"}
 
     def bind_box(self, lo, hi) -> "Walls":
         """Walls whose unset faces (none) sit on the box of the initial data (as FleCSPH's)."""
@@ -191,6 +196,9 @@ class SphericalWall(Force):
     summary = "repulsive spherical wall A (r - R)^n outside radius R (FleCSPH spherical wall)"
     citation = "FleCSPH include/physics/eforce.h, force_spherical_wall (Loiseau et al. 2020)"
     Params = SphericalWallParams
+    flecsph_names = ("spherical_wall",)
+    flecsph_keys = {"sphere_radius": "radius", "extforce_wall_powerindex": "power_index",
+                    "extforce_wall_steepness": "steepness"}
 
     @staticmethod
     def acceleration(x, v, t, args, out):

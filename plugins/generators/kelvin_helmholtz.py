@@ -10,6 +10,7 @@ from pydantic import Field
 
 from flecsph.core.component import Generator, Params
 from flecsph.core.particles import Particles
+from flecsph.plugins.generators import _flecsph
 from flecsph.plugins.generators.lattice import (
     adiabatic_index,
     estimate_box_count,
@@ -125,6 +126,11 @@ class KelvinHelmholtz(Generator):
         "Robertson B.E. et al., MNRAS 401, 2463 (2010)"
     )
     Params = KelvinHelmholtzParams
+    flecsph_keys = _flecsph.keys(KelvinHelmholtzParams, "lattice_nx", *_flecsph.COMMON, "flow_velocity", "KH_A", "KH_lambda", density_ratio="KH_density_ratio")
+
+    @classmethod
+    def from_flecsph(cls, given, defaults):
+        return _flecsph.lattice_from_flecsph(cls, given, defaults, spacing="same")
     size_options = ("lattice_nx", "box_width", "box_height", "box_length")
 
     def estimate_particles(self, config) -> int:

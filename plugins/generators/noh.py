@@ -9,6 +9,7 @@ from pydantic import Field
 
 from flecsph.core.component import Generator, Params
 from flecsph.core.particles import Particles
+from flecsph.plugins.generators import _flecsph
 from flecsph.plugins.generators.lattice import (
     adiabatic_index,
     estimate_ball_count,
@@ -40,6 +41,10 @@ class NohParams(Params):
     lattice_perturbation_amplitude: float = Field(
         0.0, ge=0, lt=0.5, description="random jitter of the lattice, in units of the spacing"
     )
+    perturbation_h: float = Field(
+        0.0, ge=0, le=1,
+        description="FleCSPH's lattice_perturbation_amplitude: each coordinate moved by a normal deviate "
+                    "of sigma = perturbation_h * h (the particle's h)")
     seed: int = Field(0, ge=0, description="seed of the jitter (numpy default_rng)")
 
 
@@ -74,6 +79,11 @@ class Noh(Generator):
     summary = "Noh implosion: uniform cold gas falling radially onto the centre at noh_infall_velocity"
     citation = "Noh W.F., J. Comput. Phys. 72, 78 (1987)"
     Params = NohParams
+    flecsph_keys = _flecsph.keys(NohParams, "lattice_nx", *_flecsph.COMMON, "noh_infall_velocity", lattice_perturbation_amplitude="perturbation_h")
+
+    @classmethod
+    def from_flecsph(cls, given, defaults):
+        return _flecsph.lattice_from_flecsph(cls, given, defaults, spacing="minus_one")
     size_options = ("lattice_nx", "box_width", "box_height", "box_length", "sphere_radius")
 
     def estimate_particles(self, config) -> int:
@@ -113,6 +123,9 @@ class Noh(Generator):
         rhat[moving] = lat.x[moving] / r[moving, None]
         part.v = -p.noh_infall_velocity * rhat
         part.h = smoothing_lengths(config, part.m, part.rho)
+        if p.perturbation_h > 0:  # FleCSPH's Gaussian perturbation in units of h (noh/main.cc)
+            rng = np.random.default_rng(p.seed)
+            part.x = part.x + rng.normal(0.0, 1.0, size=part.x.shape) * (p.perturbation_h * part.h)[:, None]
         self.box = (lat.lo.copy(), lat.hi.copy())
         return part
 

@@ -11,6 +11,7 @@ from pydantic import Field
 
 from flecsph.core.component import Generator, Params
 from flecsph.core.particles import Particles
+from flecsph.plugins.generators import _flecsph
 from flecsph.plugins.generators.lattice import (
     adiabatic_index,
     estimate_box_count,
@@ -63,6 +64,14 @@ class RayleighTaylorParams(Params):
     RT_envelope: float = Field(
         0.2, gt=0, description="half-height of the band |y - y_i| < RT_envelope that carries the seed (length)"
     )
+    seed_form: Literal["abel", "flecsph"] = Field(
+        "abel", description="abel: the RT_A seed above; flecsph: FleCSPH's (Price 2008), v_y = "
+                            "-rt_perturbation_amplitude (1 + cos(2 pi mode x' / box_length)) cos(pi y' / "
+                            "stripe) for |y'| < stripe / 2 (x', y' from the box centre; times (1 + cos(2 pi "
+                            "mode z' / box_length)) in 3D)")
+    rt_perturbation_amplitude: float = Field(0.2, description="FleCSPH's seed amplitude (velocity)")
+    rt_perturbation_stripe_width: float = Field(0.1, gt=0, description="FleCSPH's seed stripe width (length)")
+    rt_perturbation_mode: float = Field(1.0, gt=0, description="FleCSPH's seed mode (cusps across box_length)")
     lattice_perturbation_amplitude: float = Field(
         0.0, ge=0, lt=0.5, description="random jitter of the lattice, in units of the spacing"
     )
@@ -135,6 +144,17 @@ class RayleighTaylor(Generator):
         "J. Comput. Phys. 332, 160 (2017); Chandrasekhar S., Hydrodynamic and Hydromagnetic Stability (1961), ch. X"
     )
     Params = RayleighTaylorParams
+    flecsph_keys = _flecsph.keys(RayleighTaylorParams, "lattice_nx", *_flecsph.COMMON, "gravity_acceleration_constant",
+                                 "rt_perturbation_amplitude", "rt_perturbation_stripe_width", "rt_perturbation_mode",
+                                 density_ratio="KH_density_ratio")
+
+    @classmethod
+    def from_flecsph(cls, given, defaults):
+        """FleCSPH's RT: spacing box_length / (lattice_nx - 1), its own seed (seed_form = flecsph)."""
+        out = _flecsph.lattice_from_flecsph(cls, given, defaults, spacing="minus_one")
+        if any(k.startswith("rt_perturbation_") for k in given):
+            out["seed_form"] = "flecsph"
+        return out
     size_options = ("lattice_nx", "box_width", "box_height", "box_length")
 
     def estimate_particles(self, config) -> int:
@@ -202,6 +222,14 @@ class RayleighTaylor(Generator):
         p = self.params
         x = np.asarray(x, dtype=float)
         dy = x[:, 1] - 0.5 * p.box_width
+        if p.seed_form == "flecsph":  # FleCSPH RT/main.cc, "a la Price (2008)"
+            w = p.rt_perturbation_stripe_width
+            kx = 2.0 * math.pi * p.rt_perturbation_mode / p.box_length
+            vy = (-p.rt_perturbation_amplitude * (1.0 + np.cos(kx * (x[:, 0] - 0.5 * p.box_length)))
+                  * np.cos(math.pi * dy / w))
+            if x.shape[1] == 3:
+                vy = vy * (1.0 + np.cos(kx * (x[:, 2] - 0.5 * p.box_height)))
+            return np.where(np.abs(dy) < 0.5 * w, vy, 0.0)
         k = 2.0 * math.pi / p.RT_lambda
         band = np.abs(dy) < p.RT_envelope
         vy = p.RT_A * (1.0 + np.cos(k * x[:, 0])) * (1.0 + np.cos(math.pi * dy / p.RT_envelope))

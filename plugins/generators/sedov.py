@@ -2,13 +2,16 @@ r"""The Sedov--Taylor blast wave in 1D, 2D and 3D (FleCSPH's ``sedov`` generator
 
 from __future__ import annotations
 
-from typing import Literal
+import re
+
+from typing import Literal, Optional
 
 import numpy as np
 from pydantic import Field
 
 from flecsph.core.component import Generator, Params
 from flecsph.core.particles import Particles
+from flecsph.plugins.generators import _flecsph
 from flecsph.plugins.generators.lattice import (
     adiabatic_index,
     estimate_ball_count,
@@ -26,8 +29,9 @@ class SedovParams(Params):
         32, ge=2, le=100_000,
         description="particles along box_length (or the sphere's diameter); spacing s = length / lattice_nx",
     )
-    lattice_type: Literal[0, 1, 2] = Field(
-        0, description="0: cubic; 1: triangular (2D) / HCP (3D); 2: triangular (2D) / FCC (3D)"
+    lattice_type: Literal[0, 1, 2, 3, 4] = Field(
+        0, description="0: cubic; 1: triangular (2D) / HCP (3D); 2: triangular (2D) / FCC (3D); "
+                       "3: icosahedral shells (3D ball); 4: random (ball); 3 and 4 follow density_profile"
     )
     domain_type: Literal[0, 1] = Field(0, description="0: box; 1: sphere (circle in 2D) of radius sphere_radius")
     box_length: float = Field(1.0, ge=1e-30, le=1e30, description="extent along x (length); 1e-30 to 1e30")
@@ -38,11 +42,28 @@ class SedovParams(Params):
     pressure_initial: float = Field(
         1e-5, gt=0, description="pressure of the (cold) medium; small against the blast's"
     )
-    sedov_blast_energy: float = Field(1.0, gt=0, description="total internal energy injected, E (energy)")
+    sedov_blast_energy: float = Field(1.0, ge=0, description="total internal energy injected, E (energy); "
+                                      "0: no blast (FleCSPH's samples use this for a bare ball of particles)")
     sedov_blast_radius: float = Field(
         2.0, gt=0, le=1000,
-        description="radius of the injection region in units of the particle spacing s",
+        description="radius of the injection region in units of the particle spacing s (flecsph's native "
+                    "key; FleCSPH's sedov_blast_radius is a length: blast_radius)",
     )
+    blast_radius: Optional[float] = Field(
+        None, ge=1e-30, le=1e30,
+        description="radius of the injection region as a length (FleCSPH's sedov_blast_radius, default "
+                    "0.05 there); when set it replaces sedov_blast_radius",
+    )
+    density_profile: Literal["constant", "parabolic", "mesa", "from_file"] = Field(
+        "constant", description="spherical profile rho_initial f(r/R)/f(0) of a ball (FleCSPH "
+                                "density_profile; 'from file': input_density_file); lattices 3, 4 follow it")
+    input_density_file: Optional[str] = Field(
+        None, min_length=1, description="FleCSPH's radial profile table (r/R, rho R^3/M, m/M, R^4/M drho/dr)")
+    mesa_rim_width: float = Field(0.25, gt=0, lt=1, description="mesa profile: rim width, a fraction of R")
+    perturbation_h: float = Field(
+        0.0, ge=0, le=1,
+        description="FleCSPH's lattice_perturbation_amplitude: each coordinate moved by a normal deviate "
+                    "of sigma = perturbation_h * h (the particle's h)")
     blast_profile: Literal["uniform", "kernel"] = Field(
         "uniform",
         description="uniform: equal specific energy in the blast region; kernel: weights f(r / r_blast) "
@@ -103,12 +124,36 @@ class Sedov(Generator):
         "Taylor G.I., Proc. R. Soc. A 201, 159 (1950); FleCSPH app/id_generators/sedov"
     )
     Params = SedovParams
+    flecsph_keys = _flecsph.keys(SedovParams, "lattice_nx", *_flecsph.COMMON, "sedov_blast_energy",
+                                 "density_profile", "input_density_file", "mesa_rim_width",
+                                 sedov_blast_radius="blast_radius",
+                                 lattice_perturbation_amplitude="perturbation_h")
+
+    @classmethod
+    def from_flecsph(cls, given, defaults):
+        """FleCSPH's sedov generator (sedov/main.cc): spacing length / (lattice_nx - 1), the blast
+        radius a length, the perturbation in units of h; lattices 3 and 4 take lattice_nx as is
+        (shells: (lattice_nx - 1) / 2 of them; random: lattice_nx^D particles)."""
+        out = _flecsph.lattice_from_flecsph(cls, given, defaults, spacing="minus_one")
+        if int(float(given.get("lattice_type", "0"))) in (3, 4) and "lattice_nx" in given:
+            out["lattice_nx"] = given["lattice_nx"]
+        if "density_profile" in out:
+            out["density_profile"] = re.sub(r"\s+", "_", out["density_profile"].strip().lower())
+        if out.get("input_density_file") == "":
+            del out["input_density_file"]
+        return out
     size_options = ("lattice_nx", "box_width", "box_height", "box_length", "sphere_radius")
 
     def estimate_particles(self, config) -> int:
         """``n(s)`` times the box's (or ball's) volume, ``s = length / lattice_nx``."""
         p = self.params
         dim = config.dimension
+        if p.lattice_type == 3:
+            from flecsph.plugins.generators.spherical import shell_count
+
+            return sum(shell_count(k) for k in range(max(1, (p.lattice_nx - 1) // 2) + 1))
+        if p.lattice_type == 4:
+            return p.lattice_nx**dim
         if p.domain_type == 1:
             return estimate_ball_count(dim, p.sphere_radius, 2.0 * p.sphere_radius / p.lattice_nx,
                                        p.lattice_type)
@@ -137,32 +182,91 @@ class Sedov(Generator):
         shape = type(kernel).shape
         return np.array([shape(q, args) if q < 1.0 else 0.0 for q in r / r_blast])
 
+    def profile(self, config):
+        from flecsph.plugins.generators.spherical import RadialProfile
+
+        p = self.params
+        table = None
+        if p.density_profile == "from_file":
+            if p.input_density_file is None:
+                raise ValueError("sedov: density_profile = from_file needs input_density_file")
+            table = RadialProfile.read_table(p.input_density_file)
+        return RadialProfile(p.density_profile, config.dimension, p.mesa_rim_width, table)
+
+    def _profiled_ball(self, config) -> Particles:
+        """Lattice types 3 and 4, or a non-constant profile: equal masses that carry the
+        profile (FleCSPH: total mass rho_initial R^D / f(0) for its unit-mass profiles)."""
+        from flecsph.plugins.generators.spherical import random_lattice, shell_lattice
+
+        p = self.params
+        dim = config.dimension
+        if p.domain_type != 1:
+            raise ValueError(f"sedov: lattice_type = {p.lattice_type} or density_profile = "
+                             f"{p.density_profile} needs domain_type = 1 (a ball)")
+        if p.lattice_type not in (3, 4):
+            raise ValueError(f"sedov: density_profile = {p.density_profile} needs lattice_type 3 or 4, "
+                             "the lattices that follow a profile (0-2 are uniform)")
+        prof = self.profile(config)
+        R = p.sphere_radius
+        x = (shell_lattice(prof, R, p.lattice_nx, p.seed) if p.lattice_type == 3
+             else random_lattice(prof, R, p.lattice_nx, p.seed))[:, :dim]
+        f0 = float(prof.rho(0.0))
+        total = p.rho_initial / f0 * R**dim * prof.total_mass_unit()
+        part = Particles(len(x), dim)
+        part.x = x
+        part.m = np.full(len(x), total / len(x))
+        r = np.sqrt(np.sum(x**2, axis=1))
+        # FleCSPH sets rho from the profile; a particle at the rim (f = 0) gets the
+        # profile's density half a shell inside, so h stays finite
+        rho = p.rho_initial * prof.rho(r / R) / f0
+        floor = p.rho_initial * 1e-3
+        part.rho = np.maximum(rho, floor)
+        return part
+
     def generate(self, config) -> Particles:
         p = self.params
         dim = config.dimension
         gamma = adiabatic_index(config, "sedov")
-        lat = self._lattice(config)
-        part = Particles(lat.n, dim)
-        part.x = lat.x
-        # box: N / volume; ball: the lattice's n(s) (module docstring)
-        part.m = np.full(lat.n, p.rho_initial / lat.number_density)
-        part.rho = np.full(lat.n, p.rho_initial)
-        u0 = p.pressure_initial / ((gamma - 1.0) * p.rho_initial)
-        r = np.sqrt(np.sum(lat.x**2, axis=1))
-        r_blast = p.sedov_blast_radius * lat.spacing
-        w = self.blast_weights(config, r, r_blast)
-        norm = float(np.sum(part.m * w))
-        if norm <= 0.0:
-            raise ValueError(
-                f"sedov: no particle within sedov_blast_radius = {p.sedov_blast_radius} spacings "
-                f"({r_blast:.4g}) of the centre; the nearest is at {r.min():.4g}: raise sedov_blast_radius"
-            )
-        part.u = u0 + p.sedov_blast_energy * w / norm
+        if p.lattice_type in (3, 4) or p.density_profile != "constant":
+            part = self._profiled_ball(config)
+            spacing = 2.0 * p.sphere_radius / p.lattice_nx
+            lo, hi = np.full(dim, -p.sphere_radius), np.full(dim, p.sphere_radius)
+        else:
+            lat = self._lattice(config)
+            part = Particles(lat.n, dim)
+            part.x = lat.x
+            # box: N / volume; ball: the lattice's n(s) (module docstring)
+            part.m = np.full(lat.n, p.rho_initial / lat.number_density)
+            part.rho = np.full(lat.n, p.rho_initial)
+            spacing, lo, hi = lat.spacing, lat.lo.copy(), lat.hi.copy()
+        n = len(part.m)
+        # FleCSPH: u from the adiabat of the background, K0 = P0 / rho0^gamma
+        k0 = p.pressure_initial / p.rho_initial**gamma
+        u0 = k0 * part.rho ** (gamma - 1.0) / (gamma - 1.0)
+        r = np.sqrt(np.sum(part.x**2, axis=1))
+        r_blast = p.blast_radius if p.blast_radius is not None else p.sedov_blast_radius * spacing
+        if p.sedov_blast_energy > 0:
+            w = self.blast_weights(config, r, r_blast)
+            norm = float(np.sum(part.m * w))
+            if norm <= 0.0:
+                what = (f"blast_radius = {p.blast_radius}" if p.blast_radius is not None
+                        else f"sedov_blast_radius = {p.sedov_blast_radius} spacings ({r_blast:.4g})")
+                knob = "blast_radius" if p.blast_radius is not None else "sedov_blast_radius"
+                raise ValueError(
+                    f"sedov: no particle within {what} of the centre; the nearest is at {r.min():.4g}: "
+                    f"raise {knob}"
+                )
+            part.u = u0 + p.sedov_blast_energy * w / norm
+        else:
+            part.u = u0 * np.ones(n)
         part.P = (gamma - 1.0) * part.rho * part.u
         part.h = smoothing_lengths(config, part.m, part.rho)
-        self.box = (lat.lo.copy(), lat.hi.copy())
+        if p.perturbation_h > 0:
+            rng = np.random.default_rng(p.seed)
+            part.x = part.x + rng.normal(0.0, 1.0, size=part.x.shape) * (p.perturbation_h * part.h)[:, None]
+        self.box = (lo, hi)
         self.blast_radius = r_blast
-        self.background_u = u0
+        self.background_u = float(np.mean(u0))
         return part
 
     def exact(self, config, x, t):

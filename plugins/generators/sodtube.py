@@ -105,6 +105,19 @@ class SodTube(Generator):
     summary = "Sod shock tube and Toro's tests 2-5, Noh-like test 6 (FleCSPH sodtest_num)"
     citation = "Sod G.A., J. Comput. Phys. 27, 1 (1978); Toro E.F., Riemann Solvers (2009), table 4.1"
     Params = SodParams
+    flecsph_keys = {k: k for k in ("sodtest_num", "lattice_nx", "box_length", "box_width", "box_height",
+                                    "equal_mass", "lattice_type")}
+
+    @classmethod
+    def from_flecsph(cls, given, defaults):
+        """FleCSPH's sodtube rounds lattice_nx to 3k + 1 and spaces the particles of
+        state 1 by box_length / (lattice_nx - 1) = box_length / 3k (sodtube/main.cc):
+        k per third, flecsph's lattice_nx = 3k."""
+        out = {cls.flecsph_keys[k]: v for k, v in given.items() if k in cls.flecsph_keys}
+        if "lattice_nx" in given:
+            nx = int(float(given["lattice_nx"]))
+            out["lattice_nx"] = str(max(6, ((nx - 1) // 3) * 3))
+        return out
     size_options = ("lattice_nx", "box_width", "box_height", "box_length")
 
     def estimate_particles(self, config) -> int:

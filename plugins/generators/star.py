@@ -271,6 +271,7 @@ class PolytropeStar(_StarGenerator):
     """
 
     name = "polytrope_star"
+    flecsph_keys = {"nparticles": "n_particles"}
     summary = "polytropic star (Lane-Emden) on a stretched or density-weighted 3D lattice"
     citation = (
         "Chandrasekhar S., An Introduction to the Study of Stellar Structure (1939), ch. IV; "
@@ -332,6 +333,7 @@ class WhiteDwarfStar(_StarGenerator):
     """
 
     name = "white_dwarf_star"
+    flecsph_keys = {"nparticles": "n_particles"}
     summary = "zero-temperature white dwarf (Chandrasekhar EOS) on a stretched or density-weighted 3D lattice"
     citation = (
         "Chandrasekhar S., MNRAS 95, 207 (1935); Chandrasekhar S., An Introduction to the Study "

@@ -63,14 +63,28 @@ FLECSPH_SOD = """\
 """
 
 
-def test_flecsph_file_validates_to_the_same_config_as_native(write):
-    native = load_config(write(NATIVE_SOD, "native.par"))
+#: what FLECSPH_SOD means to FleCSPH beyond NATIVE_SOD: its defaults (thermokinetic
+#: formulation, box 3 x 1 x 1, no diagnostics, exact gravity sum) and its sodtube's
+#: lattice_nx rounded to 3k + 1 with spacing L / 3k (k = 133: flecsph's 399)
+FLECSPH_SOD_MEANS = """\
+formulation = thermokinetic
+generator.lattice_nx = 399
+generator.box_width = 1.0
+generator.box_height = 1.0
+output.diagnostic_every = 0
+gravity.theta = 0.0
+"""
+
+
+def test_flecsph_file_validates_to_the_native_config_with_flecsphs_meanings(write):
+    native = load_config(write(NATIVE_SOD.replace("generator.lattice_nx = 400\n", "") + FLECSPH_SOD_MEANS,
+                               "native.par"))
     flecsph = load_config(write(FLECSPH_SOD, "flecsph.par"),
                           ["dimension=1", "generator=sodtube"])
     assert flecsph == native
     assert native.kernel.kind == "wendland_c2"
     assert native.eos.gamma == 1.4
-    assert native.generator.lattice_nx == 400
+    assert flecsph.generator.lattice_nx == 399
 
 
 def test_dump_round_trips(write):
@@ -147,10 +161,17 @@ def test_unreadable_files(tmp_path):
         load_config(binary)
 
 
-def test_flecsph_unsupported_keys_are_reported_by_name(write):
+def test_flecsph_keys_reach_their_component_or_warn_by_name(write):
     text = "dimension = 2\nsph_kernel = 'cubic spline'\nairfoil_size = 2.0\n"
-    with pytest.raises(ConfigError, match=r"run\.par:3: airfoil_size = '2\.0': unknown key 'airfoil_size'"):
+    with pytest.warns(ConfigWarning, match=r"run\.par:3: airfoil_size = '2\.0': FleCSPH key airfoil_size is "
+                                           r"not used by any selected component \(no force selected\); ignored"):
         load_config(write(text))
+    cfg = load_config(write(text + "external_force_type = airfoil\n"))
+    assert [f.kind for f in cfg.force] == ["airfoil"] and cfg.force[0].airfoil_size == 2.0
+    # a key that is not FleCSPH's is still unknown, with a hint
+    with pytest.raises(ConfigError, match=r"run\.par:3: airfoil_sizes = '2\.0': unknown key 'airfoil_sizes' "
+                                          r"\(did you mean 'airfoil_size'\?\)"):
+        load_config(write(text.replace("airfoil_size", "airfoil_sizes")))
 
 
 def test_flecsph_generator_key_unused_by_the_generator_warns(write):

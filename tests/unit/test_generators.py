@@ -183,7 +183,7 @@ def test_builtin_generators_are_registered():
     cfg = config("dimension = 2\n")
     assert {g.name for g in BUILTIN_GENERATORS} == {
         "sodtube", "sedov", "noh", "kelvin_helmholtz", "rayleigh_taylor",
-        "polytrope_star", "white_dwarf_star", "wd_binary",
+        "polytrope_star", "white_dwarf_star", "wd_binary", "collapse", "implosion", "wind_tunnel", "wvt",
     }
     for cls in BUILTIN_GENERATORS:
         for name, field in cls.Params.model_fields.items():
