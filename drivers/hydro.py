@@ -533,7 +533,11 @@ class StepRate:
     The ETA is (remaining physical time / recent dt) x recent wall time per step:
     the run's average over all its steps is dominated early on by the first
     steps' compilation and, in a blast wave, by the small first time steps (the
-    ETA of a 3D Sedov run was 2x off).  ``weight`` is the weight of the newest
+    ETA of a 3D Sedov run was 2x off).  Measured on examples/sedov_2d.par
+    (4096 particles, 233 steps): at 6% of the run the ETA said 3.8 s for 2.0 s
+    left (the run average said 4.7 s), at 14% 2.2 s for 1.8 s (3.0 s), from 23%
+    on within 0.3 s; the early steps are slower per step (h changes fast in the
+    blast, more neighbour searches), which no rate of the past can foresee.  ``weight`` is the weight of the newest
     step (0.1: the last ~10 steps count); the first ``warmup`` steps are taken
     as they come (an average of what there is).
     """
@@ -596,7 +600,11 @@ def progress_line(sim, wall0, final_time, rate: StepRate | None = None):
 #: from repeat to repeat; so the default does not oversubscribe (it leaves the
 #: loaded cores to their users and gives reproducible timings), and ``--threads``
 #: takes more when wanted.  (The issue's earlier measurement: the 2-thread tree
-#: build 17x slower than 1 thread, the whole run 1.3x slower.)
+#: build 17x slower than 1 thread, the whole run 1.3x slower.)  At a lighter load
+#: (1.2, partly this machine's own earlier test run) two threads took this run's
+#: stepping from 4.35 / 3.93 s to 2.40 / 2.72 s and the tree build was no slower:
+#: the default then still picks 1 thread (floor(2 - 1.2 + 0.5) = 1), the polite
+#: choice that leaves the busy core to its process; ``--threads 2`` is the fast one.
 THREADS_MEASUREMENT = "see the comment above choose_threads"
 
 
