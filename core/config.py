@@ -345,10 +345,29 @@ def _positive_or_none(value: str) -> str:
     return value if _number(value) > 0 else "none"
 
 
+#: FleCSPH's final_time <= 0 (no limit in time) as a time: a million time units.  Not
+#: TIME_LIMIT: the driver refuses a step below 1e-14 final_time (hydro.py one_step), and
+#: 1e6 keeps that floor at 1e-8 (FleCSPH's runs all stop at final_iteration first)
+NO_TIME_LIMIT = 1e6
+
+
 def _final_time(value: str) -> list[tuple[str, str]]:
     # FleCSPH stops at final_time only if it is positive (default_physics.h,
     # termination_criteria); 0 or less: no limit in time
-    return [("time.final_time", value if _number(value) > 0 else repr(TIME_LIMIT))]
+    return [("time.final_time", value if _number(value) > 0 else _NO_LIMIT)]
+
+
+_NO_LIMIT = "@no_limit"
+
+
+def _no_time_limit(entries: list[ParamEntry]) -> list[ParamEntry]:
+    """FleCSPH's 'no limit in time' as a final time the driver's step floor (1e-14
+    final_time) never meets: min(1e6, 1e13 initial_dt), the first step 10 times the floor."""
+    dt = next((float(e.value) for e in reversed(entries) if e.key == "time.initial_dt"
+               and _NUMBER_RE.match(e.value.strip())), float(FLECSPH_DEFAULTS["initial_dt"]))
+    limit = repr(min(NO_TIME_LIMIT, 1e13 * dt))
+    return [replace(e, value=limit) if e.key == "time.final_time" and e.value == _NO_LIMIT else e
+            for e in entries]
 
 
 def _final_iteration(value: str) -> list[tuple[str, str]]:
@@ -1481,6 +1500,7 @@ def load_config(path=None, overrides=(), text: str | None = None, registry: Regi
         entries = entries + flecsph_defaults(entries, str(path or "<text>"))
     entries = translate_flecsph(entries)
     entries = merge(entries, translate_flecsph(parse_overrides(overrides)))
+    entries = _no_time_limit(entries)
     cfg = validate_entries(entries, registry)
     if text is None and cfg.initial_data is not None:
         # a user's file (not a stored configuration re-read elsewhere, which need

@@ -70,6 +70,8 @@ class Collapse(Sedov):
     citation = "Spitzer L., Physical Processes in the Interstellar Medium (1978), sec. 13.3a; FleCSPH collapse"
     Params = CollapseParams
     dimensions = (3,)
+    # FleCSPH's collapse generator reads only these (collapse/main.cc): no blast, no profile
+    flecsph_keys = _flecsph.keys(CollapseParams, "lattice_nx", *_flecsph.COMMON)
 
     def mean_density(self, part) -> float:
         """The ball's mean density: its mass over the volume of its radius (FleCSPH:

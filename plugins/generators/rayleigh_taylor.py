@@ -144,7 +144,8 @@ class RayleighTaylor(Generator):
         "J. Comput. Phys. 332, 160 (2017); Chandrasekhar S., Hydrodynamic and Hydromagnetic Stability (1961), ch. X"
     )
     Params = RayleighTaylorParams
-    flecsph_keys = _flecsph.keys(RayleighTaylorParams, "lattice_nx", *_flecsph.COMMON, "gravity_acceleration_constant",
+    flecsph_keys = _flecsph.keys(RayleighTaylorParams, "lattice_nx", "lattice_type", "box_length", "box_width",
+                                 "box_height", "rho_initial", "gravity_acceleration_constant",
                                  "rt_perturbation_amplitude", "rt_perturbation_stripe_width", "rt_perturbation_mode",
                                  density_ratio="KH_density_ratio")
 
@@ -154,6 +155,13 @@ class RayleighTaylor(Generator):
         out = _flecsph.lattice_from_flecsph(cls, given, defaults, spacing="minus_one")
         if any(k.startswith("rt_perturbation_") for k in given):
             out["seed_form"] = "flecsph"
+        # FleCSPH's RT ignores pressure_initial: the pressure is 2.5 at the top face
+        # (pressure_0, RT/main.cc), P = 2.5 + g rho_2 (y_top - y); flecsph's option is the
+        # pressure at the interface, box_width / 2 below the top
+        val = {k: float(given.get(k, defaults[k])) for k in
+               ("gravity_acceleration_constant", "rho_initial", "density_ratio", "box_width")}
+        out["pressure_initial"] = repr(2.5 + val["gravity_acceleration_constant"] * val["rho_initial"]
+                                       * val["density_ratio"] * 0.5 * val["box_width"])
         return out
     size_options = ("lattice_nx", "box_width", "box_height", "box_length")
 

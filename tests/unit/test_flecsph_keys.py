@@ -138,7 +138,7 @@ def test_flecsph_dialect_takes_flecsphs_defaults_and_native_keys_win():
     cfg = load_config(text="sph_eta = 1.2\n", overrides=["dimension=1"])
     # FleCSPH: thermokinetic, fixed h, fixed step, CFL 0.25, no limit in time or steps
     assert cfg.formulation.kind == "thermokinetic" and not cfg.sph.variable_h and not cfg.time.adaptive
-    assert cfg.time.cfl_factor == 0.25 and cfg.time.final_iteration is None and cfg.time.final_time == 1e30
+    assert cfg.time.cfl_factor == 0.25 and cfg.time.final_iteration is None and cfg.time.final_time == 1e6
     cfg = load_config(text="sph_eta = 1.2\n", overrides=["dimension=1", "formulation=standard"])
     assert cfg.formulation.kind == "standard"
     # a native dotted key makes it a native file: flecsph's defaults
