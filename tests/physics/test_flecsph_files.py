@@ -162,3 +162,34 @@ def test_flecsph_file_runs_unchanged(tmp_path, run_cli, name, dim, generator, pr
     p, info = read_snapshot(out)
     assert info.iteration == iterations and info.dimension == dim
     assert np.isfinite(p.rho).all() and (p.u > 0).all()
+
+
+# ---------------------------------------------------------------------------
+# a FleCSPH output file as initial data (its mpisph/test/io_test.h5part)
+
+
+def test_flecsph_io_test_file_reads_with_its_attributes():
+    """1000 particles on a 10^3 lattice of spacing 0.05, h = 0.05, rho = P = 0 (FleCSPH
+    wrote it before any density pass); file attributes dimension = 3, nparticles, timestep."""
+    p, info = read_snapshot(DATA / "io_test.h5part")
+    assert len(p.m) == 1000 and info.dimension == 3
+    assert (p.rho == 0).all() and (p.h == 0.05).all()
+
+
+def test_flecsph_io_test_file_as_initial_data_is_refused_in_one_line(tmp_path, run_cli, write):
+    """No traceback, no ZeroDivisionError: its h (the lattice spacing, no neighbour inside
+    the kernel's support) cannot start a run; the refusal names the particle."""
+    shutil.copy(DATA / "io_test.h5part", tmp_path)
+    write("dimension = 3\ninitial_data = io_test.h5part\ntime.final_iteration = 2\noutput.prefix = out\n",
+          "run.par")
+    res = run_cli("run", "run.par", cwd=tmp_path)
+    assert res.returncode != 0
+    assert "Traceback" not in res.stderr and "ZeroDivision" not in res.stderr
+    line = [x for x in res.stderr.splitlines() if x.startswith("flecsph: run failed")]
+    assert len(line) == 1 and "particle id 0" in line[0] and "h diverging" in line[0]
+    # its dimension attribute is honoured: a 2D run is refused before anything runs
+    write("dimension = 2\ninitial_data = io_test.h5part\noutput.prefix = out2\n", "run2.par")
+    res = run_cli("run", "run2.par", cwd=tmp_path)
+    assert res.returncode == 2 and "flecsph: error: initial_data io_test.h5part: dimension 3, but the run " \
+                                   "has dimension = 2" in res.stderr
+    assert not (tmp_path / "out2.h5part").exists()
