@@ -43,8 +43,10 @@ __all__ = ["SphericalDensitySupport", "Airfoil", "Orbit", "Poison", "Relaxation"
 _WALL_N = dict(gt=1.0, le=50.0, description="power index n of the wall potential A d^n "
                                             "(FleCSPH extforce_wall_powerindex)")
 _WALL_A = dict(gt=0.0, description="steepness A of the wall potential (FleCSPH extforce_wall_steepness)")
-#: a profile table in args: at most this many rows (FleCSPH's white-dwarf table has 39)
-MAX_TABLE_ROWS = 512
+#: a profile table in args: at most this many rows (FleCSPH's white-dwarf table has 38); numba's
+#: parallel loops take tuples of at most 100 floats, and the table costs 2 per row beyond 11;
+#: a longer table is resampled to this many radii by FleCSPH's interpolation
+MAX_TABLE_ROWS = 44
 _PROFILE_CODES = {"constant": 0.0, "parabolic": 1.0, "mesa": 2.0, "from_file": 3.0}
 
 
@@ -109,10 +111,13 @@ class SphericalDensitySupport(Force):
                 float(dim)]
         if p.density_profile != "from_file":
             return tuple(head + [0.0])
-        t = prof.table
-        if len(t) > MAX_TABLE_ROWS:
-            raise ValueError(f"input_density_file has {len(t)} rows; at most {MAX_TABLE_ROWS}")
-        return tuple(head + [float(len(t))] + list(t[:, 0]) + list(t[:, 1]) + list(t[:, 3]))
+        r, f = prof.table[:, 0], prof.table[:, 1]
+        if len(r) > MAX_TABLE_ROWS:
+            r = np.linspace(r[0], r[-1], MAX_TABLE_ROWS)
+            f = prof.rho(r)
+        # drho/dr: the derivative of the interpolant of rho (FleCSPH interpolates the table's
+        # own drho/dr column; the two agree to the table's resolution)
+        return tuple(head + [float(len(r))] + [float(v) for v in r] + [float(v) for v in f])
 
     @staticmethod
     def acceleration(x, v, t, args, out):
@@ -195,12 +200,20 @@ def _profile_value(y, args):
     for a in range(4):
         ia = i2 - 1 + a
         la = 1.0
+        dla = 0.0  # d la / dy, product rule
         for b in range(4):
             if a != b:
                 ib = i2 - 1 + b
-                la *= (y - args[base + ib]) / (args[base + ia] - args[base + ib])
+                denom = args[base + ia] - args[base + ib]
+                term = 1.0 / denom
+                for c in range(4):
+                    if c != a and c != b:
+                        ic = i2 - 1 + c
+                        term *= (y - args[base + ic]) / (args[base + ia] - args[base + ic])
+                dla += term
+                la *= (y - args[base + ib]) / denom
         f += args[base + n + ia] * la
-        df += args[base + 2 * n + ia] * la
+        df += args[base + n + ia] * dla
     if f < 0.0:
         f = 0.0
     return f, df

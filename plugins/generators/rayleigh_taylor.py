@@ -252,12 +252,16 @@ class RayleighTaylor(Generator):
         flags = [config.boundary.periodic_x, config.boundary.periodic_y, config.boundary.periodic_z][:dim]
         if flags[1]:
             raise ValueError("rayleigh_taylor has walls along y, not a periodic boundary: set boundary.periodic_y = no")
-        needed = [f"boundary.periodic_{a} = yes" for a, f in zip("xz", flags[0:1] + flags[2:]) if not f]
+        # across the flow: periodic, or walls there (FleCSPH's RT_3d.par: walls:xyz)
+        walled = "".join(getattr(f.params, "axes", "") for f in selected_forces(config) if f.name == "walls")
+        needed = [f"boundary.periodic_{a} = yes" for a, f in zip("xz", flags[0:1] + flags[2:])
+                  if not f and a not in walled]
         if needed:
-            raise ValueError("rayleigh_taylor is periodic across the flow: set " + ", ".join(needed))
+            raise ValueError("rayleigh_taylor is periodic across the flow (or walled): set " + ", ".join(needed)
+                             + " (or walls along those axes)")
         g = self.gravity(config)
         extent = np.array([p.box_length, p.box_width, p.box_height][:dim])
-        periodic = [True, False, True][:dim]
+        periodic = [bool(flags[0]), False, bool(flags[2]) if dim == 3 else True][:dim]
         spacing = p.box_length / p.lattice_nx
         lat = fill_box(np.zeros(dim), extent, spacing, p.lattice_type, periodic=periodic, fit="spacing",
                        jitter=p.lattice_perturbation_amplitude, seed=p.seed)

@@ -226,7 +226,10 @@ class Sedov(Generator):
     def generate(self, config) -> Particles:
         p = self.params
         dim = config.dimension
-        gamma = adiabatic_index(config, "sedov")
+        eos = config.component("eos")
+        barotropic = eos is not None and getattr(type(eos), "barotropic", False)
+        gamma = None if barotropic and "gamma" not in type(eos.params).model_fields \
+            else adiabatic_index(config, "sedov")
         if p.lattice_type in (3, 4) or p.density_profile != "constant":
             part = self._profiled_ball(config)
             spacing = 2.0 * p.sphere_radius / p.lattice_nx
@@ -240,6 +243,22 @@ class Sedov(Generator):
             part.rho = np.full(lat.n, p.rho_initial)
             spacing, lo, hi = lat.spacing, lat.lo.copy(), lat.hi.copy()
         n = len(part.m)
+        if gamma is None:
+            # a barotropic EOS without gamma (white_dwarf, no_eos): u and P are the EOS's
+            # (FleCSPH's eos init recomputes them from rho the same way); no blast
+            if p.sedov_blast_energy > 0:
+                raise ValueError(f"sedov: a blast (sedov_blast_energy = {p.sedov_blast_energy}) needs an EOS "
+                                 f"that evolves u; eos {eos.name!r} is barotropic: set sedov_blast_energy = 0")
+            part.u = np.asarray(eos.internal_energy_array(part.rho), dtype=float) * np.ones(n)
+            part.P = np.asarray(eos.pressure_array(part.rho, part.u), dtype=float) * np.ones(n)
+            part.h = smoothing_lengths(config, part.m, part.rho)
+            if p.perturbation_h > 0:
+                rng = np.random.default_rng(p.seed)
+                part.x = part.x + rng.normal(0.0, 1.0, size=part.x.shape) * (p.perturbation_h * part.h)[:, None]
+            self.box = (lo, hi)
+            self.blast_radius = 0.0
+            self.background_u = float(np.mean(part.u))
+            return part
         # FleCSPH: u from the adiabat of the background, K0 = P0 / rho0^gamma
         k0 = p.pressure_initial / p.rho_initial**gamma
         u0 = k0 * part.rho ** (gamma - 1.0) / (gamma - 1.0)
