@@ -59,6 +59,10 @@ class Comm:
         """Every rank's ``obj``, in rank order, on every rank."""
         raise NotImplementedError
 
+    def gather(self, obj, root: int = 0):
+        """Every rank's ``obj``, in rank order, on ``root`` (None elsewhere)."""
+        raise NotImplementedError
+
     def alltoallv(self, arrays: list) -> list:
         """Send ``arrays[r]`` to rank r; return the arrays received, one per source rank."""
         raise NotImplementedError
@@ -89,6 +93,9 @@ class SerialComm(Comm):
         return value
 
     def allgather(self, obj):
+        return [obj]
+
+    def gather(self, obj, root=0):
         return [obj]
 
     def alltoallv(self, arrays):
@@ -144,6 +151,9 @@ class MPIComm(Comm):
 
     def allgather(self, obj):
         return self.comm.allgather(obj)
+
+    def gather(self, obj, root=0):
+        return self.comm.gather(obj, root=root)
 
     def alltoallv(self, arrays):
         if len(arrays) != self.size:

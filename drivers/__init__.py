@@ -16,6 +16,13 @@ class Hydro(Component):
 
     @staticmethod
     def run(config, config_text="", **kwargs):
+        from flecsph.core.comm import world
+
+        comm = world()
+        if comm.size > 1:  # started by mpiexec with several ranks (drivers/distributed.py)
+            from flecsph.drivers.distributed import DistributedRun
+
+            return DistributedRun(config, config_text, comm=comm, **kwargs).execute()
         from flecsph.drivers.hydro import Run
 
         return Run(config, config_text, **kwargs).execute()
@@ -76,6 +83,14 @@ class HydroGravity(Component):
 
     @staticmethod
     def run(config, config_text="", **kwargs):
+        from flecsph.core.comm import world
+
+        if world().size > 1:
+            from flecsph.core.errors import FlecsphError
+
+            raise FlecsphError(f"driver hydro_gravity on {world().size} ranks: self-gravity across "
+                               "ranks (the distributed FMM) is not implemented yet; run it on one "
+                               "rank (without mpiexec), or use driver = hydro")
         from flecsph.drivers.hydro_gravity import HydroGravityRun
 
         return HydroGravityRun(config, config_text, **kwargs).execute()

@@ -49,6 +49,17 @@ def printable(text) -> str:
     return "".join(ch if ch.isprintable() or ch == "\n" else repr(ch)[1:-1] for ch in text)
 
 
+def _speaks() -> bool:
+    """On several ranks every rank meets the same input errors: rank 0 reports them."""
+    from flecsph.core.comm import launched_with_mpi
+
+    if not launched_with_mpi():
+        return True
+    from flecsph.core.comm import world
+
+    return world().rank == 0
+
+
 def say(prefix: str, message, file=None) -> None:
     """Print ``message`` with ``prefix`` on each of its lines, escaped."""
     lines = printable(message).splitlines() or [""]
@@ -295,13 +306,22 @@ def cmd_run(args) -> int:
 
     if args.threads is not None and args.threads < 1:
         raise FlecsphError(f"--threads {args.threads}: must be at least 1")
+    from flecsph.core.comm import threads_per_rank, world
+
+    comm = world()
+    if comm.rank != 0:  # several ranks: rank 0 speaks for the run (a failing rank names itself)
+        args.quiet = True
     cfg = _load(args)
     text = dump_config(cfg)
     prefix = cfg.output.prefix
     base = _output_folder(args.out, prefix)
     from flecsph.drivers.hydro import set_threads, summary_lines
 
-    threads, why = set_threads(args.threads)
+    if comm.size > 1:  # the node's cores shared among its ranks (--threads wins)
+        threads, why = set_threads(threads_per_rank(comm, args.threads))
+        why = f"{why}; {comm.size} ranks"
+    else:
+        threads, why = set_threads(args.threads)
     driver = cfg.component("driver")
     shown = base / f"{prefix}.h5part"
     if not args.quiet:
@@ -328,11 +348,15 @@ def cmd_run(args) -> int:
             say("flecsph: ", f"{good}; {where}")
             return EXIT_FAILURE
         if name == "Interrupted":
+            if comm.rank != 0:
+                return exc.exit_status
             checkpoint = getattr(exc, "checkpoint", None)
             more = f"; continue with: {_continue_command(args, checkpoint)}" if checkpoint else ""
             say("flecsph: ", f"{exc}{more}")
             return exc.exit_status
         raise
+    if comm.rank != 0:
+        return 0
     if runs and hasattr(runs[-1], "summary"):
         for line in summary_lines(runs[-1].summary()):
             say("flecsph: ", line, file=sys.stdout)
@@ -504,7 +528,8 @@ def main(argv=None) -> int:
         sys.stderr.close()
         return 0
     except FlecsphError as exc:
-        say("flecsph: error: ", exc)
+        if _speaks():
+            say("flecsph: error: ", exc)
         return int(getattr(exc, "exit_status", EXIT_USAGE))
     except _Stop as stop:
         name = signal.Signals(stop.signum).name

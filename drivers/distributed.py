@@ -28,8 +28,22 @@ Results equal the serial run to round-off, not bitwise: a particle's
 neighbours are summed in the order of its rank's tree, which depends on which
 particles share the rank (measured in ``tests/mpi/``).
 
+:class:`DistributedRun` is :class:`~flecsph.drivers.hydro.Run` on several
+ranks (``mpiexec -n 4 flecsph run FILE``): every rank reads the initial data
+(or the checkpoint) and keeps every size-th particle, the first decomposition
+moves them home; rank 0 holds the output lock and writes every file, the
+snapshots and checkpoints gathered from all ranks and ordered by particle id
+(rank 0 holds one whole copy while it writes: the pip h5py has no MPI
+driver), so a run's files do not depend on its rank count and any checkpoint
+restarts on any number of ranks.  A stop (SIGINT, SIGTERM) is agreed by all
+ranks at the end of a step.  An exception on one rank prints that rank's
+message and ends every rank (``MPI_Abort``): no rank waits forever, and the
+snapshots already written are complete files (each is renamed into place when
+whole).
+
 Not here yet (issue 12): self-gravity across ranks (the locally essential
-tree), parallel snapshots and checkpoints, the ``flecsph run`` integration.
+tree); the failed-state snapshot (``<prefix>.failed.h5part``) of a run on
+several ranks.
 """
 
 from __future__ import annotations
@@ -43,9 +57,10 @@ from flecsph.core.keys import compute_keys
 from flecsph.core.particles import Particles
 from flecsph.core.traversal import neighbour_lists
 from flecsph.core.tree import build_tree
-from flecsph.drivers.hydro import SEARCH_MARGIN, H_COLLAPSE, HydroSimulation, RunFailure, _Timer
+from flecsph.drivers.hydro import (_STOP, H_COLLAPSE, SEARCH_MARGIN, HydroSimulation, Interrupted,
+                                   Run, RunFailure, _Timer)
 
-__all__ = ["DistributedHydroSimulation", "share_of", "gather_by_id"]
+__all__ = ["DistributedHydroSimulation", "DistributedRun", "share_of", "gather_by_id"]
 
 #: per-particle arrays of the simulation object (beside the particle fields) that
 #: travel with a particle when it changes rank
@@ -65,8 +80,9 @@ def share_of(particles: Particles, rank: int, size: int) -> Particles:
 
 def gather_by_id(comm, arrays: dict) -> dict | None:
     """Every rank's ``arrays`` (one row per owned particle, ``"id"`` among them)
-    on rank 0, ordered by id; None on the other ranks."""
-    parts = comm.allgather(arrays) if comm.size > 1 else [arrays]
+    on rank 0, ordered by id; None on the other ranks.  Rank 0 holds the whole
+    set while it writes (the pip h5py has no MPI driver)."""
+    parts = comm.gather(arrays, root=0) if comm.size > 1 else [arrays]
     if comm.rank != 0:
         return None
     merged = {k: np.concatenate([p[k] for p in parts]) for k in arrays}
@@ -313,3 +329,181 @@ class DistributedHydroSimulation(HydroSimulation):
         raise RunFailure(f"{self._where()}: particles id {a} and id {b} are at one position "
                          f"x = {np.asarray(tree.pos[i]).tolist()}: coincident particles (SPH cannot "
                          "part them; move one in the initial data)")
+
+
+# -- the run with its output ---------------------------------------------------
+
+class _RankWriter:
+    """What a rank other than 0 keeps of the snapshot writer: the count."""
+
+    def __init__(self, prefix, separate_iterations):
+        self.steps = []
+        self.prefix = prefix
+        self.separate_iterations = separate_iterations
+
+
+class _NoLock:
+    def acquire(self):
+        return self
+
+    def release(self):
+        return None
+
+
+def _exit_status(exc) -> int:
+    from flecsph.core.errors import FlecsphError
+
+    status = getattr(exc, "exit_status", None)
+    if status is not None:
+        return int(status)
+    if isinstance(exc, RunFailure) or type(exc).__name__ in ("RunOutputError",):
+        return 3
+    return 2 if isinstance(exc, FlecsphError) else 1
+
+
+class DistributedRun(Run):
+    """:class:`~flecsph.drivers.hydro.Run` over the ranks of ``comm``."""
+
+    def __init__(self, config, config_text: str = "", *, comm=None, echo=print, **kwargs):
+        self.comm = comm if comm is not None else world()
+        self.root = self.comm.rank == 0
+        super().__init__(config, config_text, echo=echo if self.root else None, **kwargs)
+
+    def simulation_class(self, config, particles, box=None, parallel=True):
+        """This rank's share of the whole initial set, as a distributed simulation."""
+        self.n_global = particles.n
+        self._share = np.arange(self.comm.rank, particles.n, self.comm.size)
+        share = share_of(particles, self.comm.rank, self.comm.size)
+        return DistributedHydroSimulation(config, share, box=box, parallel=parallel, comm=self.comm)
+
+    def _restore(self, state):
+        if "dudt" in state:  # a checkpoint's per-particle arrays: this rank's share of them
+            state = dict(state)
+            for name in ("dudt", "omega", "vsig", "divv", "v_eval"):
+                arr = np.asarray(state[name])
+                if name == "v_eval":
+                    arr = arr.reshape(self.n_global, -1)
+                state[name] = np.ascontiguousarray(arr[self._share])
+        return super()._restore(state)
+
+    # -- output: rank 0 writes what all ranks hold ---------------------------
+    def _output_lock(self):
+        return super()._output_lock() if self.root else _NoLock()
+
+    def _stop_requested(self) -> bool:
+        agreed = int(self.comm.allreduce(int(_STOP.signum or 0), "max"))
+        if agreed:
+            _STOP.signum = agreed
+        return bool(agreed)
+
+    def _whole(self, extra: dict | None = None):
+        """All ranks' particles (and ``extra`` per-particle arrays) on rank 0, by id."""
+        fields = {k: v for k, v in self.sim.p.fields.items() if not k.startswith("_")}
+        for name, arr in (extra or {}).items():
+            fields["__extra_" + name] = arr
+        merged = gather_by_id(self.comm, fields)
+        if merged is None:
+            return None, None
+        extras = {k[8:]: merged.pop(k) for k in list(merged) if k.startswith("__extra_")}
+        whole = Particles(merged["id"].shape[0], self.sim.dim)
+        whole._fields = merged
+        return whole, extras
+
+    def write_snapshot(self):
+        sim = self.sim
+        with _Timer(sim.phases, "io"):
+            whole, _ = self._whole()
+            if self.root:
+                self.writer.write(whole, step=sim.step, time=sim.t, dt=sim.dt)
+                if self.formats is not None:
+                    self.formats.write(whole, number=self.writer.steps[-1], step=sim.step,
+                                       time=sim.t, dt=sim.dt, attrs=self._attrs())
+            else:
+                self.writer.steps.append(len(self.writer.steps))
+        self._last_written = sim.step
+
+    def write_checkpoint(self):
+        from flecsph.core.io.checkpoint import write_checkpoint
+
+        sim = self.sim
+        per_particle = {"dudt": sim.dudt, "omega": sim.omega, "vsig": sim.vsig, "divv": sim.divv,
+                        "v_eval": sim._v_eval}
+        self._writing_checkpoint = True
+        with _Timer(sim.phases, "io"):
+            whole, extras = self._whole(per_particle)
+            if self.root:
+                state = {"time": sim.t, "step": sim.step, "dt": sim.dt, **self._kinds(), **extras}
+                if self.box is not None:
+                    state["box_lo"] = np.asarray(self.box[0], dtype=float)
+                    state["box_hi"] = np.asarray(self.box[1], dtype=float)
+                write_checkpoint(self.checkpoint_path, whole, state)
+        self._writing_checkpoint = False
+        self.last_checkpoint = (sim.step, self.checkpoint_path)
+
+    def start_steps(self):
+        if self.root:
+            return super().start_steps()
+        sim = self.sim
+        out = self.config.output
+        from flecsph.drivers.hydro import StepRate
+
+        self.writer = _RankWriter(str(self.snapshot_path)[:-len(".h5part")], out.separate_iterations)
+        self.formats = None
+        self._log = None
+        self._wall0 = __import__("time").perf_counter()
+        self.rate = StepRate()
+        self._last_written = None
+        if self.state is None:
+            self.write_snapshot()
+        else:
+            self._last_written = sim.step
+        self._first_step = sim.step
+        if out.scalar_every and (self.state is None or sim.step % out.scalar_every == 0):
+            self.log_scalars()
+
+    def log_scalars(self):
+        if self.root:
+            return super().log_scalars()
+        return self.sim.scalar_quantities()  # the reduction is collective: take part
+
+    def _write_timings(self):
+        if self.root:
+            super()._write_timings()
+
+    def _fail(self, exc):
+        exc.snapshots_written = len(self.writer.steps) if self.writer is not None else 0
+        exc.failed_path = None
+        exc.failed_error = "not written by a run on several ranks"
+
+    def summary(self) -> dict:
+        out = super().summary()
+        n_local = max(int(self.sim.p.n), 1)
+        if out.get("particle_steps_per_second"):
+            out["particle_steps_per_second"] *= self.n_global / n_local
+        out["particles"] = int(self.n_global)
+        out["ranks"] = self.comm.size
+        return out
+
+    def execute(self):
+        """Run to the end on every rank; an exception on one rank ends all of them."""
+        import sys
+
+        try:
+            return super().execute()
+        except Interrupted:
+            raise  # agreed by all ranks at the end of a step: every rank stops together
+        except BaseException as exc:  # one rank's failure: its message, then every rank ends
+            if self.comm.size == 1:
+                raise
+            from flecsph.drivers.cli import printable
+
+            text = printable(str(exc)) if str(exc) else type(exc).__name__
+            kind = "run failed" if isinstance(exc, RunFailure) else "error"
+            for line in text.splitlines() or [text]:
+                print(f"flecsph: {kind}: rank {self.comm.rank} of {self.comm.size}: {line}",
+                      file=sys.stderr, flush=True)
+            if self.writer is not None and self.writer.steps:
+                print(f"flecsph: the {len(self.writer.steps)} snapshots written before are complete "
+                      f"in {self.snapshot_path}", file=sys.stderr, flush=True)
+            self.comm.abort(_exit_status(exc))
+            raise

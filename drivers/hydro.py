@@ -1038,13 +1038,21 @@ class Run:
         self._writing_checkpoint = False
         self.last_checkpoint = (sim.step, self.checkpoint_path)
 
+    def _output_lock(self):
+        """The lock of this run's prefix (on several ranks, rank 0 holds it)."""
+        from flecsph.core.io.lock import OutputLock
+
+        return OutputLock(self.snapshot_path)
+
+    def _stop_requested(self) -> bool:
+        """Was a stop asked (SIGINT, SIGTERM)?  On several ranks: by any of them."""
+        return _STOP.signum is not None
+
     def execute(self):
         """Run to the end; per-phase wall times and compile time go to <prefix>.timings.json."""
         from numba.core import event
 
-        from flecsph.core.io.lock import OutputLock
-
-        lock = OutputLock(self.snapshot_path)
+        lock = self._output_lock()
         lock.acquire()  # OutputBusyError: another live run has this prefix; nothing is touched
         compile_seconds = [0.0]
 
@@ -1283,7 +1291,7 @@ class Run:
         sim = self.sim
         out = cfg.output
         final_time = cfg.time.final_time
-        if _STOP.signum is not None:
+        if self._stop_requested():
             raise self._interrupt()
         step_wall0 = _time.perf_counter()
         targets = [final_time]
