@@ -100,6 +100,7 @@ class WVT(Sedov):
     def generate(self, config) -> Particles:
         part = super().generate(config)
         self.history = []
+        self._kernel_table = None
         self.relax(config, part)
         return part
 
@@ -108,10 +109,12 @@ class WVT(Sedov):
         if p.wvt_method == "diehl":
             eps = 0.3
             return np.maximum((h / (r + eps * h)) ** 2 - (h / (h + eps * h)) ** 2, 0.0)
-        kernel = config.component("kernel")
-        shape, args, dim = type(kernel).shape, kernel.args(), config.dimension
-        q = np.linspace(0.0, 1.0, 4001)
-        table = np.array([shape(v, args) for v in q]) * kernel.normalisation(dim)
+        if getattr(self, "_kernel_table", None) is None:
+            kernel = config.component("kernel")
+            shape, args, dim = type(kernel).shape, kernel.args(), config.dimension
+            q = np.linspace(0.0, 1.0, 4001)
+            self._kernel_table = (q, np.array([shape(v, args) for v in q]) * kernel.normalisation(dim))
+        q, table = self._kernel_table
         return np.interp(r / h, q, table, right=0.0)
 
     def _rescale_h(self, h, radius, dim):

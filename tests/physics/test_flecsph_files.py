@@ -86,9 +86,18 @@ def test_sample_validates_with_flecsph_check(tmp_path, run_cli, name, dim, gener
     assert "error" not in res.stderr
 
 
+def _key(path: Path, key: str, default: str) -> str:
+    for line in path.read_text().splitlines():
+        k, _, value = line.split("#")[0].partition("=")
+        if k.strip() == key:
+            return value.strip().strip("'\"")
+    return default
+
+
 def _run(run_cli, tmp_path, name, dim, generator, extra=()):
     path = _copy(tmp_path, name)
-    res = run_cli("run", path.name, *_sets(dim, generator), "--set", "time.final_iteration=2",
+    last = int(_key(path, "initial_iteration", "0")) + 2  # two steps (evolution.par starts at 300000)
+    res = run_cli("run", path.name, *_sets(dim, generator), "--set", f"time.final_iteration={last}",
                   "--set", "output.screen_every=0", *extra, cwd=tmp_path)
     return path, res
 
