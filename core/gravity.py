@@ -1146,9 +1146,12 @@ def _seed_pairs(child_first, child_count, nodes, theta, soft, target):
 
 @njit(cache=True)
 def _walk_eval(seeds, lo, hi, nodes, first, count, node_lo, node_hi, hmax, mom, pos, mass,
-               h, theta, soft, tab, order, depth, nmax, C, acc, pot, stats):
+               h, theta, soft, tab, order, depth, nmax, node_active, C, acc, pot, stats):
     """The dual-tree walk from the pairs ``seeds[lo:hi]``, evaluating each interaction
     as it is found: M2L into the field tensors ``C``, P2P into ``acc`` and ``pot``.
+    A pair of two nodes without an active particle (``node_active`` 0) is skipped
+    with all its descendants: the results of the active particles are those of the
+    whole walk, operation for operation.
     ``stats`` gets the numbers of M2L pairs, P2P cell pairs and P2P particle pairs.
     ``nodes`` are the packed rows of ``_walk_nodes``; ``nmax`` the largest walk leaf.
 
@@ -1173,6 +1176,8 @@ def _walk_eval(seeds, lo, hi, nodes, first, count, node_lo, node_hi, hmax, mom, 
             top -= 1
             A = stack[top, 0]
             B = stack[top, 1]
+            if node_active[A] == 0 and node_active[B] == 0:
+                continue
             c = _decide(A, B, nodes, theta2, soft)
             if c == 0:
                 _m2l_pair(A, B, nodes, mom, order, C)
@@ -1209,13 +1214,13 @@ def _walk_eval(seeds, lo, hi, nodes, first, count, node_lo, node_hi, hmax, mom, 
 
 @njit(cache=True, parallel=True)
 def _walk_eval_parallel(seeds, bounds, nodes, first, count, node_lo, node_hi, hmax, mom,
-                        pos, mass, h, theta, soft, tab, order, depth, nmax, Cs, accs, pots,
-                        stats):
+                        pos, mass, h, theta, soft, tab, order, depth, nmax, node_active, Cs,
+                        accs, pots, stats):
     for tt in prange(bounds.shape[0] - 1):
         t = np.int64(tt)
         _walk_eval(seeds, bounds[t], bounds[t + 1], nodes, first, count, node_lo, node_hi,
-                   hmax, mom, pos, mass, h, theta, soft, tab, order, depth, nmax, Cs[t],
-                   accs[t], pots[t], stats[t])
+                   hmax, mom, pos, mass, h, theta, soft, tab, order, depth, nmax, node_active,
+                   Cs[t], accs[t], pots[t], stats[t])
 
 
 @njit(cache=True, parallel=True)
@@ -1329,9 +1334,16 @@ def _check_softening(softening, kernel):
 
 def gravity(tree, *, theta: float = 0.5, order: int = 2, softening: str = "none",
             kernel=None, G: float = 1.0, parallel: bool = True,
-            ncrit: int | None = None) -> GravityResult:
+            ncrit: int | None = None, active=None) -> GravityResult:
     """Accelerations and potentials of the tree's particles (in the tree's sorted
     order) by the symmetric FMM; see the module docstring.
+
+    ``active`` (a bool per particle, tree order): only these particles' results are
+    wanted (a rank's own particles in a distributed run; later, the active
+    particles of individual time steps).  The walk skips every pair of cells that
+    holds none of them, and the active particles' results are those of the whole
+    walk, bit for bit; the others' are partial (zeroed), and ``potential_energy``
+    sums over the active particles only.
 
     ``theta`` >= 0 is the opening parameter of the MAC (0: exact sum); ``order`` 1
     (monopole), 2 (quadrupole) or 3 (octupole); ``softening`` "none" or "kernel"
@@ -1381,9 +1393,18 @@ def gravity(tree, *, theta: float = 0.5, order: int = 2, softening: str = "none"
     counts = np.array([(seeds.shape[0] - k + nchunk - 1) // nchunk for k in range(nchunk)])
     bounds = np.concatenate(([0], np.cumsum(counts))).astype(np.int64)
     stats = np.zeros((nchunk, 3), dtype=np.int64)
+    if active is None:
+        node_active = np.ones(nn, dtype=np.uint8)
+    else:
+        active = np.asarray(active, dtype=bool)
+        if active.shape != (N,):
+            raise ValueError(f"active must hold one bool per particle ({N}), not shape {active.shape}")
+        cum = np.concatenate(([0], np.cumsum(active, dtype=np.int64)))
+        node_active = ((cum[tree.node_first + tree.node_count] - cum[tree.node_first]) > 0
+                       ).astype(np.uint8)
     walk_args = (nodes, tree.node_first, tree.node_count, tree.node_lo, tree.node_hi,
                  tree.node_hmax, mom, tree.pos, tree.mass, tree.h, theta, soft, tab, order,
-                 tree.depth, nmax)
+                 tree.depth, nmax, node_active)
     t2 = time.perf_counter()
     times["seeds"] = t2 - t1
     if T > 1:
@@ -1423,6 +1444,9 @@ def gravity(tree, *, theta: float = 0.5, order: int = 2, softening: str = "none"
     t5 = time.perf_counter()
     times["l2l_l2p"] = t5 - t4
     times["total"] = t5 - t0
+    if active is not None:
+        acc[~active] = 0.0
+        pot[~active] = 0.0
     energy = 0.5 * float(np.dot(tree.mass, pot))
     return GravityResult(acc=acc, pot=pot, potential_energy=energy, n_cell_cell=int(nm),
                          n_p2p=n_p2p, n_p2p_cells=int(npp), timings=times)

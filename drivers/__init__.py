@@ -85,12 +85,11 @@ class HydroGravity(Component):
     def run(config, config_text="", **kwargs):
         from flecsph.core.comm import world
 
-        if world().size > 1:
-            from flecsph.core.errors import FlecsphError
+        comm = world()
+        if comm.size > 1:  # started by mpiexec with several ranks (drivers/distributed.py)
+            from flecsph.drivers.distributed import DistributedHydroGravityRun
 
-            raise FlecsphError(f"driver hydro_gravity on {world().size} ranks: self-gravity across "
-                               "ranks (the distributed FMM) is not implemented yet; run it on one "
-                               "rank (without mpiexec), or use driver = hydro")
+            return DistributedHydroGravityRun(config, config_text, comm=comm, **kwargs).execute()
         from flecsph.drivers.hydro_gravity import HydroGravityRun
 
         return HydroGravityRun(config, config_text, **kwargs).execute()

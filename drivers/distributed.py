@@ -60,11 +60,12 @@ from flecsph.core.tree import build_tree
 from flecsph.drivers.hydro import (_STOP, H_COLLAPSE, SEARCH_MARGIN, HydroSimulation, Interrupted,
                                    Run, RunFailure, _Timer)
 
-__all__ = ["DistributedHydroSimulation", "DistributedRun", "share_of", "gather_by_id"]
+__all__ = ["DistributedHydroSimulation", "DistributedRun", "DistributedHydroGravitySimulation",
+           "DistributedHydroGravityRun", "share_of", "gather_by_id"]
 
 #: per-particle arrays of the simulation object (beside the particle fields) that
 #: travel with a particle when it changes rank
-_SIM_ARRAYS = ("omega", "vsig", "dudt", "h_iterations", "divv", "_v_eval")
+_SIM_ARRAYS = ("omega", "vsig", "dudt", "h_iterations", "divv", "_v_eval", "pot")
 
 KEY_END = 2**64 - 1
 
@@ -253,6 +254,7 @@ class DistributedHydroSimulation(HydroSimulation):
         else:
             raise RunFailure(f"{self._where()}: a smoothing length kept growing past the neighbour "
                              "search radius: h diverging")
+        self._hsearch = hsearch  # the radii this evaluation searched (the gravity tree's h_max)
         inv = np.empty(n, dtype=np.int64)
         inv[order[own]] = own  # owned index -> its sorted row
         p.h = hs[inv]
@@ -302,6 +304,8 @@ class DistributedHydroSimulation(HydroSimulation):
         with _Timer(self.phases, "forces"), self._arithmetic("the force pass"):
             self.loops.forces(xs, v_s, u_s, ms, hs, rho_s, P_s, c_s, omega_s, alpha_s, off, nbr,
                               self.box_len, acc_s, dudt_s, vsig_s, divv_s)
+        # for body forces (gravity's grad-h term)
+        self._sorted = (xs, ms, hs, rho_s, omega_s, off, nbr, inv, order, plan)
         p.a = acc_s[inv]
         self.dudt = dudt_s[inv]
         self.vsig = vsig_s[inv]
@@ -432,7 +436,8 @@ class DistributedRun(Run):
         with _Timer(sim.phases, "io"):
             whole, extras = self._whole(per_particle)
             if self.root:
-                state = {"time": sim.t, "step": sim.step, "dt": sim.dt, **self._kinds(), **extras}
+                state = {"time": sim.t, "step": sim.step, "dt": sim.dt, **self._kinds(), **extras,
+                         **sim.checkpoint_extras()}
                 if self.box is not None:
                     state["box_lo"] = np.asarray(self.box[0], dtype=float)
                     state["box_hi"] = np.asarray(self.box[1], dtype=float)
@@ -507,3 +512,97 @@ class DistributedRun(Run):
                       f"in {self.snapshot_path}", file=sys.stderr, flush=True)
             self.comm.abort(_exit_status(exc))
             raise
+
+
+# -- self-gravity on several ranks -------------------------------------------------
+
+from flecsph.drivers.hydro_gravity import HydroGravityRun, HydroGravitySimulation  # noqa: E402
+
+
+class DistributedHydroGravitySimulation(DistributedHydroSimulation, HydroGravitySimulation):
+    """The hydro+gravity driver on several ranks.
+
+    Gravity, first version: every rank gathers the positions, masses and
+    smoothing lengths of all particles (O(N) data per rank and step), builds the
+    same global tree as one rank would, and runs the FMM walk with its own
+    particles active (``core.gravity.gravity(..., active=...)``): the walk skips
+    every pair of cells that holds none of them, so each rank does about its
+    share of the interactions, and its particles get the fields of the one-rank
+    walk operation for operation (the same orders, theta and softening;
+    momentum conserved as on one rank).  The data is replicated, the work is
+    not; the locally essential tree (sending each rank only the cells its
+    acceptance criterion opens) is what removes the O(N) data per rank.
+    """
+
+    def __init__(self, config, particles, box=None, parallel: bool = True, comm=None):
+        super().__init__(config, particles, box=box, parallel=parallel, comm=comm)
+        if self.relax:
+            from flecsph.core.errors import FlecsphError
+
+            raise FlecsphError("driver.relax on several ranks is not supported yet: relax the "
+                               "star on one rank (without mpiexec), then run it on several")
+
+    def scalar_quantities(self):
+        q = DistributedHydroSimulation.scalar_quantities(self)
+        if self.self_gravity:
+            q["E_grav"] = self.E_grav
+            q["E_tot"] = q["E_kin"] + q["E_int"] + self.E_grav
+        return q
+
+    def _gravity_forces(self, v):
+        if not self.self_gravity:
+            return
+        import dataclasses
+
+        p = self.p
+        g = self.gravity_options
+        comm = self.comm
+        with _Timer(self.phases, "gravity"):
+            parts = comm.allgather((p.x, p.m, self._hsearch, p.h))
+            offset = sum(part[0].shape[0] for part in parts[: comm.rank])
+            x = np.concatenate([part[0] for part in parts])
+            m = np.concatenate([part[1] for part in parts])
+            hs = np.concatenate([part[2] for part in parts])
+            h = np.concatenate([part[3] for part in parts])
+            cfg = self.config
+            tree = build_tree(x, m, hs, bucket_size=cfg.tree.bucket_size, curve=cfg.tree.curve)
+            tree = dataclasses.replace(tree, h=np.ascontiguousarray(h[tree.order]))
+            mine = (tree.order >= offset) & (tree.order < offset + p.n)
+            res = self._gravity.gravity(tree, theta=g.theta, order=g.order, softening=g.softening,
+                                        kernel=self.kernel, G=g.G, parallel=self.parallel,
+                                        active=mine)
+            rows = np.flatnonzero(mine)
+            owned = tree.order[rows] - offset
+            acc = np.zeros_like(p.a)
+            acc[owned] = res.acc[rows]
+            pot = np.zeros(p.n)
+            pot[owned] = res.pot[rows]
+            if self.gradh_tables is not None:
+                # the grad-h term (Price & Monaghan 2007): zeta_a / Omega_a from a's own
+                # neighbourhood, complete for owned rows only: the halos get theirs from
+                # their owners through the evaluation's plan, then the pair sums
+                from flecsph.core import gravity_gradh as gg
+
+                tab = self.gradh_tables
+                xs, ms, hsorted, rho_s, omega_s, off, nbr, inv, order, plan = self._sorted
+                z = gg.zeta(tab, xs, ms, hsorted, rho_s, off, nbr, self.parallel)
+                coef = z[inv] / self.omega
+                coef_s = np.ascontiguousarray(np.concatenate([coef, plan.exchange(coef)])[order])
+                extra = np.zeros_like(xs)
+                (gg._corr_parallel if self.parallel else gg._corr_serial)(
+                    xs, ms, hsorted, coef_s, off, nbr, tab.dkernel, tab.n, float(g.G), extra)
+                acc = acc + extra[inv]
+            self.add_body_acceleration(v, acc)
+            self.pot = pot
+            self.E_grav = float(comm.allreduce(0.5 * float(np.dot(p.m, pot)), "sum"))
+
+
+class DistributedHydroGravityRun(DistributedRun, HydroGravityRun):
+    """:class:`~flecsph.drivers.hydro_gravity.HydroGravityRun` on several ranks."""
+
+    def simulation_class(self, config, particles, box=None, parallel=True):
+        self.n_global = particles.n
+        self._share = np.arange(self.comm.rank, particles.n, self.comm.size)
+        share = share_of(particles, self.comm.rank, self.comm.size)
+        return DistributedHydroGravitySimulation(config, share, box=box, parallel=parallel,
+                                                 comm=self.comm)

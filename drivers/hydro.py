@@ -1316,7 +1316,7 @@ class Run:
         self.rate.update(_time.perf_counter() - step_wall0, dt)
         if out.screen_every and sim.step % out.screen_every == 0:
             self.echo(progress_line(sim, self._wall0, final_time, self.rate))
-        for callback in self.callbacks:
+        for callback in getattr(self, "callbacks", ()):  # (a Run made without __init__ has none)
             callback(self)
 
     def end_steps(self):

@@ -14,8 +14,10 @@ import numpy as np
 
 from flecsph.core.comm import world
 from flecsph.core.config import load_config
-from flecsph.drivers.distributed import DistributedHydroSimulation, gather_by_id, share_of
+from flecsph.drivers.distributed import (DistributedHydroGravitySimulation, DistributedHydroSimulation,
+                                         gather_by_id, share_of)
 from flecsph.drivers.hydro import HydroSimulation, initial_particles
+from flecsph.drivers.hydro_gravity import HydroGravitySimulation
 
 FIELDS = ("x", "v", "a", "u", "rho", "h", "P", "c", "m")
 
@@ -28,11 +30,12 @@ def main(argv):
     cfg = load_config(path, overrides=argv[3:])
     particles, box = initial_particles(cfg)
     comm = world()
+    gravity = cfg.driver is not None and cfg.driver.kind == "hydro_gravity"
     if serial:
-        sim = HydroSimulation(cfg, particles, box=box)
+        sim = (HydroGravitySimulation if gravity else HydroSimulation)(cfg, particles, box=box)
     else:
-        sim = DistributedHydroSimulation(cfg, share_of(particles, comm.rank, comm.size), box=box,
-                                         comm=comm)
+        cls = DistributedHydroGravitySimulation if gravity else DistributedHydroSimulation
+        sim = cls(cfg, share_of(particles, comm.rank, comm.size), box=box, comm=comm)
     try:
         sim.initialise()
         rows, dts = [sim.scalar_quantities()], []

@@ -2,8 +2,9 @@
 particle fields after 20 steps on 2 and 4 ranks (4 is oversubscribed here).
 
 The acceptance is 1e-12 relative (the neighbour sums of a particle run in the
-order of its rank's tree, which need not be the serial tree's); in these scenes
-the results have so far been bitwise equal, and the measured difference is
+order of its rank's tree, which need not be the serial tree's): the lattice
+scenes (Sod, Sedov, KH) have been bitwise equal, the star (random positions,
+self-gravity) differs by ~1e-14 after 20 steps; the measured difference is
 printed.  Global momentum is conserved as on one rank (round-off).
 """
 
@@ -27,6 +28,8 @@ SCENES = {
     "sod_1d": ("examples/sodtube_1d.par", []),
     "sedov_3d": ("examples/sedov_3d.par", ["generator.lattice_nx=14"]),
     "kh_2d_periodic": ("examples/kelvin_helmholtz_2d.par", ["generator.lattice_nx=32"]),
+    # self-gravity: order-0 FMM with kernel softening and the grad-h term, as shipped
+    "star_gravity": ("examples/polytrope_star.par", ["generator.n_particles=3000"]),
 }
 STEPS = 20
 
@@ -67,7 +70,8 @@ def _mpi(scene, ranks, tmp_path):
 
 
 @pytest.mark.parametrize("scene,ranks", [("sod_1d", 2), ("sod_1d", 4), ("sedov_3d", 2),
-                                         ("sedov_3d", 4), ("kh_2d_periodic", 4)])
+                                         ("sedov_3d", 4), ("kh_2d_periodic", 4),
+                                         ("star_gravity", 2), ("star_gravity", 4)])
 def test_several_ranks_give_the_fields_of_one(scene, ranks, tmp_path, serial):
     one = serial[scene]
     many = _mpi(scene, ranks, tmp_path)
@@ -82,10 +86,11 @@ def test_several_ranks_give_the_fields_of_one(scene, ranks, tmp_path, serial):
         worst = max(worst, diff)
         assert diff <= 1e-12, f"{scene} on {ranks} ranks: {name} differs by {diff:.3e} (relative)"
     print(f"{scene} on {ranks} ranks: largest relative difference {worst:.3e}")
-    # global momentum conserved to round-off (these scenes start at rest or with
-    # sum m v = 0 and have |sum m v| ~ 1 in their units; measured drifts <= 2.2e-16)
+    # global momentum conserved to round-off, as on one rank (measured: the hydro
+    # scenes' |dp| <= 2.2e-16 with sum m|v| ~ 1; the star's 4e23 against 2e40)
     names = list(many["scalar_names"])
+    scale = float(np.sum(one["m"] * np.sqrt(np.einsum("ij,ij->i", one["v"], one["v"]))))
     for k, nm in enumerate(names):
         if nm.startswith("p_"):
             drift = abs(many["scalars"][-1, k] - many["scalars"][0, k])
-            assert drift <= 1e-14, (nm, drift)
+            assert drift <= 1e-13 * max(scale, 1.0), (nm, drift, scale)

@@ -114,9 +114,22 @@ def test_one_rank_failing_ends_every_rank_with_its_message(tmp_path):
         assert p.n == 1024
 
 
-def test_self_gravity_on_several_ranks_is_refused_plainly(tmp_path):
+def test_a_star_with_self_gravity_runs_on_two_ranks_and_relaxation_is_refused_plainly(tmp_path):
     scene = str(ROOT / "examples/polytrope_star.par")
-    proc = _run(tmp_path, 2, scene, timeout=120)
-    assert proc.returncode == 2
-    assert proc.stderr.count("flecsph: error:") == 1  # rank 0 speaks
-    assert "self-gravity across ranks" in proc.stderr and "Traceback" not in proc.stderr
+    sets = ["--set", "generator.n_particles=3000", "--set", "time.final_iteration=6",
+            "--set", "output.h5data_every=3", "--set", "output.h5data_dt=none"]
+    one = _run(tmp_path, 1, scene, *sets, "--set", "output.prefix=one", timeout=300)
+    assert one.returncode == 0, one.stderr[-2000:]
+    two = _run(tmp_path, 2, scene, *sets, "--set", "output.prefix=two", timeout=300)
+    assert two.returncode == 0, two.stderr[-2000:]
+    a, _ = _fields(tmp_path / "one.h5part")
+    b, _ = _fields(tmp_path / "two.h5part")
+    _close(a, b, "star on 2 ranks")
+    la = np.genfromtxt(tmp_path / "one.scalars.dat", names=True)
+    lb = np.genfromtxt(tmp_path / "two.scalars.dat", names=True)
+    np.testing.assert_allclose(lb["E_grav"], la["E_grav"], rtol=1e-13)  # E_grav summed over ranks
+    relax = _run(tmp_path, 2, scene, *sets, "--set", "driver.relax=yes", "--set", "output.prefix=r",
+                 timeout=120)
+    assert relax.returncode == 2
+    assert relax.stderr.count("flecsph: error:") == 1  # rank 0 speaks
+    assert "driver.relax on several ranks" in relax.stderr and "Traceback" not in relax.stderr
