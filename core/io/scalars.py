@@ -31,7 +31,8 @@ import numpy as np
 
 from flecsph.core.io._files import DataFileError, OutputError, atomic_path, output_errors, quoted
 
-__all__ = ["ScalarLog", "conserved_quantities", "conserved_columns", "relative_drifts"]
+__all__ = ["ScalarLog", "conserved_quantities", "conserved_columns", "relative_drifts", "FlecsphReductionsLog",
+           "flecsph_reductions_header", "flecsph_reductions_row", "centre_of_mass", "FLECSPH_REDUCTIONS_FILE"]
 
 _WIDTH = 23  # "%.16e" of a negative number is 23 characters; each column is a space + 23
 
@@ -224,3 +225,107 @@ def relative_drifts(current: Mapping, initial: Mapping, keys=("mass", "E_tot")) 
         if initial[key] != 0:
             out[f"d{key}"] = (current[key] - initial[key]) / abs(initial[key])
     return out
+
+
+# ---------------------------------------------------------------------------
+# FleCSPH's scalar_reductions.dat (output.scalar_format = flecsph_reductions)
+
+#: FleCSPH's file name: always this, in the folder it runs in (include/physics/analysis.h)
+FLECSPH_REDUCTIONS_FILE = "scalar_reductions.dat"
+
+
+def flecsph_reductions_header(dim: int, gravity_energy: bool = False) -> str:
+    """FleCSPH's header of scalar_reductions.dat, as its analysis.h writes it (its
+    spellings kept: '10:and_mom_z' in 2D, the spaces of '14: com_x')."""
+    if dim == 1:
+        return ("# Scalar reductions: \n# 1:iteration 2:time 3:timestep 4:total_mass "
+                " 5:total_energy 6:kinetic_energy 7:internal_energy 8:mom_x\n")
+    if dim == 2:
+        return ("# Scalar reductions: \n# 1:iteration 2:time 3:timestep 4:total_mass 5:total_energy"
+                " 6:kinetic_energy 7:internal_energy\n# 8:mom_x 9:mom_y 10:and_mom_z\n")
+    seventh = "gravitational_energy" if gravity_energy else "internal_energy"
+    return ("# Scalar reductions: \n# 1:iteration 2:time 3:timestep 4:total_mass 5:total_energy"
+            f" 6:kinetic_energy 7:{seventh} \n# 8:mom_x 9:mom_y 10:mom_z "
+            "11:ang_mom_x 12:ang_mom_y 13:ang_mom_z\n# 14: com_x 15: com_y 16: com_z\n")
+
+
+def _sci(value: float) -> str:
+    return f"{float(value):.12e}"
+
+
+def flecsph_reductions_row(q: Mapping, dim: int, com=None, gravity_energy: bool = False) -> str:
+    """One row as FleCSPH writes it: the iteration in 14 columns, time and dt in 20, then
+    mass, total, kinetic and internal (or, with ``gravity_energy``, gravitational) energy,
+    the momentum per axis, the angular momentum (L_z in 2D; x, y, z in 3D) and, in 3D, the
+    centre of mass (``com``), every real as C++ std::scientific with 12 digits."""
+    seventh = q.get("E_grav", 0.0) if gravity_energy else q["E_int"]
+    out = [f"{int(q['step']):14d}", f"{_sci(q['time']):>20s}", f"{_sci(q['dt']):>20s}", " ",
+           _sci(q["mass"]), " ", _sci(q["E_tot"]), " ", _sci(q["E_kin"]), " ", _sci(seventh), " "]
+    for ax in "xyz"[:dim]:
+        out += [" ", _sci(q[f"p_{ax}"])]
+    if dim == 2:
+        out += [" ", _sci(q["L_z"])]
+    if dim == 3:
+        for ax in "xyz":
+            out += [" ", _sci(q[f"L_{ax}"])]
+        centre = (0.0, 0.0, 0.0) if com is None else com
+        for value in centre:
+            out += [" ", _sci(value)]
+    return "".join(out) + "\n"
+
+
+def centre_of_mass(particles) -> tuple[float, ...]:
+    """sum m x / sum m (FleCSPH's column 14-16: its tree's root, the centre of mass)."""
+    m = particles.m
+    return tuple(float(v) for v in (m[:, None] * particles.x).sum(axis=0) / float(np.sum(m)))
+
+
+class FlecsphReductionsLog:
+    """``scalar_reductions.dat`` with FleCSPH's columns and layout, so its analysis scripts
+    (``numpy.loadtxt``-style readers of that file) read a flecsph run.
+
+    ``FlecsphReductionsLog(folder, dim, gravity_energy=False, append=False, truncate_after=None)``;
+    :meth:`log` takes the driver's scalar row (``step``, ``time``, ``dt``, ``mass``,
+    ``E_tot``, ``E_kin``, ``E_int`` (or ``E_grav``), ``p_*``, ``L_*``) and, in 3D, the centre
+    of mass.  FleCSPH restarts the file at the first output; a restart here (``append``)
+    keeps the rows up to ``truncate_after`` instead.  Each row is flushed; OSErrors are
+    :class:`OutputError` naming the file.
+    """
+
+    def __init__(self, folder, dim: int, *, gravity_energy: bool = False, append: bool = False,
+                 truncate_after: int | None = None):
+        self.path = Path(folder) / FLECSPH_REDUCTIONS_FILE
+        self.dim, self.gravity_energy = int(dim), bool(gravity_energy)
+        header = flecsph_reductions_header(self.dim, self.gravity_energy)
+        with output_errors(self.path):
+            if append and self.path.exists():
+                keep = []
+                for line in self.path.read_text().splitlines(keepends=True):
+                    if line.startswith("#") or not line.endswith("\n"):
+                        if line.startswith("#"):
+                            keep.append(line)
+                        continue
+                    step = int(line.split()[0])
+                    if truncate_after is None or step <= truncate_after:
+                        keep.append(line)
+                with atomic_path(self.path) as tmp:
+                    Path(tmp).write_text("".join(keep) or header)
+            else:
+                self.path.write_text(header)
+            self._fh = open(self.path, "a")
+
+    def log(self, values: Mapping, com=None) -> None:
+        with output_errors(self.path):
+            self._fh.write(flecsph_reductions_row(values, self.dim, com, self.gravity_energy))
+            self._fh.flush()
+
+    def close(self) -> None:
+        if getattr(self, "_fh", None) is not None:
+            self._fh.close()
+            self._fh = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

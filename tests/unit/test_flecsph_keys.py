@@ -161,3 +161,70 @@ def test_polytropic_K_from_pressure_and_density_initial():
     cfg = load_config(text="eos_type = polytropic\npoly_gamma = 2.0\nrho_initial = 2.0\npressure_initial = 8.0\n",
                       overrides=["dimension=3"])
     assert cfg.eos.gamma == 2.0 and cfg.eos.K == pytest.approx(2.0)
+
+
+# ---------------------------------------------------------------------------
+# FleCSPH's scalar_reductions.dat
+
+
+def _q(dim):
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from flecsph.core.io.scalars import conserved_quantities
+
+    rng = np.random.default_rng(0)
+    p = SimpleNamespace(m=rng.uniform(1, 2, 5), x=rng.normal(size=(5, dim)), v=rng.normal(size=(5, dim)),
+                        u=rng.uniform(1, 2, 5), dim=dim)
+    return p, {"step": 7, "time": 0.125, "dt": 1e-3, **conserved_quantities(p)}
+
+
+@pytest.mark.parametrize("dim, ncols", [(1, 8), (2, 10), (3, 16)])
+def test_scalar_reductions_has_flecsphs_header_and_columns(tmp_path, dim, ncols):
+    import numpy as np
+
+    from flecsph.core.io.scalars import FlecsphReductionsLog, centre_of_mass
+
+    p, q = _q(dim)
+    with FlecsphReductionsLog(tmp_path, dim) as log:
+        log.log(q, com=centre_of_mass(p) if dim == 3 else None)
+        log.log({**q, "step": 8})
+    text = (tmp_path / "scalar_reductions.dat").read_text()
+    assert text.startswith("# Scalar reductions: \n# 1:iteration 2:time 3:timestep 4:total_mass")
+    last_header = [x for x in text.splitlines() if x.startswith("#")][-1]
+    assert str(ncols) in last_header.replace("14: com_x 15: com_y 16: com_z", "16")
+    table = np.loadtxt(tmp_path / "scalar_reductions.dat", ndmin=2)
+    assert table.shape == (2, ncols)
+    row = table[0]
+    assert row[0] == 7 and row[1] == 0.125 and row[2] == 1e-3
+    assert row[3] == pytest.approx(q["mass"], rel=1e-12) and row[4] == pytest.approx(q["E_tot"], rel=1e-12)
+    assert row[5] == pytest.approx(q["E_kin"], rel=1e-12) and row[6] == pytest.approx(q["E_int"], rel=1e-12)
+    assert row[7] == pytest.approx(q["p_x"], rel=1e-12)
+    if dim == 2:
+        assert row[9] == pytest.approx(q["L_z"], rel=1e-12)
+    if dim == 3:
+        np.testing.assert_allclose(row[10:13], [q["L_x"], q["L_y"], q["L_z"]], rtol=1e-12)
+        np.testing.assert_allclose(row[13:16], centre_of_mass(p), rtol=1e-12)
+    # FleCSPH's layout: iteration in 14 columns, time and dt in 20, 12 digits (C++ std::scientific)
+    first = text.splitlines()[-2]
+    assert first[:14] == f"{7:14d}" and first[14:34] == f"{0.125:20.12e}" and first[34:54] == f"{1e-3:20.12e}"
+
+
+def test_scalar_reductions_restart_keeps_the_rows_up_to_its_step(tmp_path):
+    from flecsph.core.io.scalars import FlecsphReductionsLog
+
+    p, q = _q(2)
+    with FlecsphReductionsLog(tmp_path, 2) as log:
+        for step in range(5):
+            log.log({**q, "step": step})
+    before = (tmp_path / "scalar_reductions.dat").read_text().splitlines()
+    with FlecsphReductionsLog(tmp_path, 2, append=True, truncate_after=2) as log:
+        log.log({**q, "step": 3})
+    after = (tmp_path / "scalar_reductions.dat").read_text().splitlines()
+    assert after == before[:3 + 3] + [before[6]]  # 3 header lines, steps 0..2, then step 3 again
+
+
+def test_scalar_format_is_an_output_option():
+    cfg = load_config(text="dimension = 1\noutput.scalar_format = flecsph_reductions\n")
+    assert cfg.output.scalar_format == "flecsph_reductions"
