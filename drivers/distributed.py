@@ -265,10 +265,7 @@ class DistributedHydroSimulation(HydroSimulation):
         self.neighbours = (off, nbr)
         self.tree = tree
         self._check_density()
-        with _Timer(self.phases, "eos"), self._arithmetic("the equation of state"):
-            if self.barotropic:
-                u = self.eos.internal_energy_array(p.rho)
-            self.loops.eos_update(p.rho, u, p.P, p.c)
+        u = self._equation_of_state(u)
         # density-derived fields to the halos, one exchange through the same plan
         with _Timer(self.phases, "halo exchange"):
             dim = self.dim
@@ -311,15 +308,7 @@ class DistributedHydroSimulation(HydroSimulation):
         self.vsig = vsig_s[inv]
         self.divv = divv_s[inv]
         self.body_forces(v)
-        if self.forces:
-            with _Timer(self.phases, "external"):
-                from flecsph.core.forces import add_external
-                if self.energy == "total":
-                    a_ext = np.zeros_like(p.a)
-                    add_external(self.forces, p.x, v, self.t, a_ext, self.dim)
-                    self.add_body_acceleration(v, a_ext)
-                else:
-                    add_external(self.forces, p.x, v, self.t, p.a, self.dim)
+        self._external_forces(v)
         return v, u
 
     def _check_coincident_ids(self, tree, ids):

@@ -250,14 +250,7 @@ class HydroSimulation:
         self.neighbours = (off, nbr)
         self.tree = tree
         self._check_density()
-        with _Timer(self.phases, "eos"), self._arithmetic("the equation of state"):
-            if self.barotropic:
-                # P(rho) alone: u is not a state variable but u(rho) from the
-                # first law, so it cannot drift (a surface particle's integrated
-                # u went negative in a white-dwarf merger) and E_int is the
-                # Lagrangian's sum m u(rho), which pure SPH conserves
-                u = self.eos.internal_energy_array(p.rho)
-            self.loops.eos_update(p.rho, u, p.P, p.c)
+        u = self._equation_of_state(u)
         if self.switch:
             with _Timer(self.phases, "viscosity switch"), self._arithmetic("the viscosity switch"):
                 self._update_switch(v, off, nbr)
@@ -268,16 +261,35 @@ class HydroSimulation:
             self.loops.forces(p.x, v, u, p.m, p.h, p.rho, p.P, p.c, self.omega, alpha, off, nbr,
                               self.box_len, p.a, self.dudt, self.vsig, self.divv)
         self.body_forces(v)
-        if self.forces:
-            with _Timer(self.phases, "external"):
-                from flecsph.core.forces import add_external
-                if self.energy == "total":  # its work must enter de/dt: apart, then added
-                    a_ext = np.zeros_like(p.a)
-                    add_external(self.forces, p.x, v, self.t, a_ext, self.dim)
-                    self.add_body_acceleration(v, a_ext)
-                else:
-                    add_external(self.forces, p.x, v, self.t, p.a, self.dim)
+        self._external_forces(v)
         return v, u
+
+    def _equation_of_state(self, u):
+        """P and c of every particle from rho and u; returns u (u(rho) if barotropic)."""
+        p = self.p
+        with _Timer(self.phases, "eos"), self._arithmetic("the equation of state"):
+            if self.barotropic:
+                # P(rho) alone: u is not a state variable but u(rho) from the
+                # first law, so it cannot drift (a surface particle's integrated
+                # u went negative in a white-dwarf merger) and E_int is the
+                # Lagrangian's sum m u(rho), which pure SPH conserves
+                u = self.eos.internal_energy_array(p.rho)
+            self.loops.eos_update(p.rho, u, p.P, p.c)
+        return u
+
+    def _external_forces(self, v):
+        """The selected external forces, added to p.a (their work to de/dt in total energy)."""
+        if not self.forces:
+            return
+        p = self.p
+        with _Timer(self.phases, "external"):
+            from flecsph.core.forces import add_external
+            if self.energy == "total":  # its work must enter de/dt: apart, then added
+                a_ext = np.zeros_like(p.a)
+                add_external(self.forces, p.x, v, self.t, a_ext, self.dim)
+                self.add_body_acceleration(v, a_ext)
+            else:
+                add_external(self.forces, p.x, v, self.t, p.a, self.dim)
 
     def _where(self):
         if not self._stepping:
