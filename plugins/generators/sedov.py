@@ -182,6 +182,21 @@ class Sedov(Generator):
         shape = type(kernel).shape
         return np.array([shape(q, args) if q < 1.0 else 0.0 for q in r / r_blast])
 
+    def check_config(self, config) -> None:
+        """What generate() would refuse about the lattice and the profile, at validation."""
+        p = self.params
+        if p.lattice_type in (3, 4) or p.density_profile != "constant":
+            if p.domain_type != 1:
+                raise ValueError(f"lattice_type = {p.lattice_type} and density_profile = {p.density_profile} "
+                                 "need domain_type = 1 (a ball)")
+            if p.lattice_type not in (3, 4):
+                raise ValueError(f"density_profile = {p.density_profile} needs lattice_type 3 or 4, the "
+                                 "lattices that follow a profile (0-2 are uniform)")
+            if p.lattice_type == 3 and config.dimension != 3:
+                raise ValueError("lattice_type = 3 (icosahedral shells) is 3D only, as in FleCSPH")
+            if p.density_profile == "from_file" and p.input_density_file is None:
+                raise ValueError("density_profile = from_file needs input_density_file")
+
     def profile(self, config):
         from flecsph.plugins.generators.spherical import RadialProfile
 

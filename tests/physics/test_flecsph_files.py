@@ -66,7 +66,7 @@ def _copy(tmp_path, name):
 
 
 def _sets(dim, generator):
-    return ["--set", f"dimension={dim}", "--set", f"generator={generator}"]
+    return ["--set", f"dimension={dim}"] + (["--set", f"generator={generator}"] if generator else [])
 
 
 def test_all_24_samples_are_shipped():
@@ -76,12 +76,30 @@ def test_all_24_samples_are_shipped():
     assert "laristra/flecsph" in (DATA / "README.md").read_text()
 
 
+def _tiny_initial_data(tmp_path, run_cli, dim) -> str:
+    """A small H5part file of dimension ``dim`` (what an evolution executable reads)."""
+    (tmp_path / "tiny.par").write_text(f"dimension = {dim}\ngenerator = sedov\ngenerator.lattice_nx = 6\n"
+                                       "output.initial_data_prefix = tiny\noutput.prefix = tiny_run\n")
+    res = run_cli("generate", "tiny.par", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    return "tiny.h5part"
+
+
 @pytest.mark.parametrize("name, dim, generator, after", SAMPLES, ids=[s[0] for s in SAMPLES])
 def test_sample_validates_with_flecsph_check(tmp_path, run_cli, name, dim, generator, after):
+    """A generator's file (and one a FleCSPH executable runs after generating) with the
+    generator of its executable; an evolution executable's file (hydro, newtonian after
+    a generator file) with initial data from a file, as it runs."""
     path = _copy(tmp_path, name)
-    res = run_cli("check", path.name, *_sets(dim, generator), cwd=tmp_path)
+    if after is None:
+        res = run_cli("check", path.name, *_sets(dim, generator), cwd=tmp_path)
+    else:
+        data = _tiny_initial_data(tmp_path, run_cli, dim)
+        res = run_cli("check", path.name, "--set", f"dimension={dim}", "--set", f"initial_data={data}",
+                      cwd=tmp_path)
     assert res.returncode == 0, res.stderr
-    assert f"dimension = {dim}\n" in res.stdout and f"generator = {generator}\n" in res.stdout
+    assert f"dimension = {dim}\n" in res.stdout
+    assert (f"generator = {generator}\n" in res.stdout) if after is None else ("initial_data = " in res.stdout)
     # no FleCSPH key of the file is refused; warnings (unused keys) are prefixed lines
     assert "error" not in res.stderr
 
@@ -141,7 +159,7 @@ def test_sample_runs_a_few_steps(tmp_path, run_cli, name, dim, generator, after)
         assert res is None or res.returncode == 0, res.stderr
         assert (tmp_path / data).is_file()
         extra = ["--set", f"initial_data={data}"]
-    path, res = _run(run_cli, tmp_path, name, dim, generator, extra)
+    path, res = _run(run_cli, tmp_path, name, dim, generator if after is None else None, extra)
     assert res.returncode == 0, res.stderr
     out = tmp_path / f"{_output_prefix(path)}.h5part"
     assert out.exists()
