@@ -98,6 +98,13 @@ class DistributedHydroSimulation(HydroSimulation):
     (in :meth:`initialise`) moves every particle to the rank that owns it.
     """
 
+    #: False: the halo is the superset the curve boxes give (extra halo rows cost the
+    #: loops a little); True: refined to exactly the off-rank neighbours, for one more
+    #: neighbour search per evaluation.  Measured on the 1e5 Sedov lattice over 2 ranks:
+    #: the boxes gave 4232 candidates, all needed, and the refinement cost 0.12 s of a
+    #: 1.0 s step, so the superset is the default.
+    exact_halo = False
+
     def __init__(self, config, particles: Particles, box=None, parallel: bool = True, comm=None):
         self.comm = comm if comm is not None else world()
         super().__init__(config, particles, box=box, parallel=parallel)
@@ -215,7 +222,8 @@ class DistributedHydroSimulation(HydroSimulation):
             margin = SEARCH_MARGIN * (2 ** attempt) if variable_h and self.grad_h else 0.0
             hsearch = h0 * (1.0 + margin)
             with _Timer(self.phases, "halo exchange"):
-                plan = HaloPlan.build(p.x, hsearch, comm, box=box, periodic=periodic)
+                plan = HaloPlan.build(p.x, hsearch, comm, box=box, periodic=periodic,
+                                      exact=self.exact_halo)
                 x_all, m_all, h_all, hs_all, ids = self._combined(plan, p.x, p.m, h0, hsearch, p.id)
             with _Timer(self.phases, "tree"):
                 try:
