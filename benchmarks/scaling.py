@@ -41,15 +41,15 @@ def parse_args(argv=None):
     p.add_argument("--points", default="1x1,1x2,2x1,4x1", help="RANKSxTHREADS points")
     p.add_argument("--steps", type=int, default=3, help="timed steps per point")
     p.add_argument("--mpiexec", default="mpiexec", help="the launcher and its options")
-    p.add_argument("--coarse-halo", action="store_true",
-                   help="halos from the curve boxes alone (a superset), not refined to the exact set")
+    p.add_argument("--exact-halo", action="store_true",
+                   help="halos refined to the exact off-rank neighbours (default: the curve boxes' superset)")
     p.add_argument("--json", default=str(HERE / "results" / "scaling.json"))
     p.add_argument("--worker", nargs=3, metavar=("NX", "STEPS", "OUT"), help=argparse.SUPPRESS)
     p.add_argument("--serial", action="store_true", help=argparse.SUPPRESS)
     return p.parse_args(argv)
 
 
-def worker(nx: int, steps: int, out: str, serial: bool, coarse: bool = False):
+def worker(nx: int, steps: int, out: str, serial: bool, exact: bool = False):
     import numpy as np
 
     from flecsph.core.comm import world
@@ -57,7 +57,7 @@ def worker(nx: int, steps: int, out: str, serial: bool, coarse: bool = False):
     from flecsph.drivers.distributed import DistributedHydroSimulation, share_of
     from flecsph.drivers.hydro import HydroSimulation, initial_particles
 
-    DistributedHydroSimulation.exact_halo = not coarse
+    DistributedHydroSimulation.exact_halo = exact
     cfg = load_config(ROOT / "examples" / "sedov_3d.par", overrides=[f"generator.lattice_nx={nx}"])
     particles, box = initial_particles(cfg)
     comm = world()
@@ -100,8 +100,8 @@ def run_point(args, nx, ranks, threads, tmp):
     out = Path(tmp) / f"p{nx}_{ranks}x{threads}.json"
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads), OMP_NUM_THREADS="1")
     me = [sys.executable, str(Path(__file__).resolve()), "--worker", str(nx), str(args.steps), str(out)]
-    if args.coarse_halo:
-        me.append("--coarse-halo")
+    if args.exact_halo:
+        me.append("--exact-halo")
     if ranks == 1:
         cmd = me + ["--serial"]
     else:
@@ -125,7 +125,7 @@ def main(argv=None):
     args = parse_args(argv)
     if args.worker:
         nx, steps, out = args.worker
-        worker(int(nx), int(steps), out, args.serial, args.coarse_halo)
+        worker(int(nx), int(steps), out, args.serial, args.exact_halo)
         return 0
     points = [tuple(int(v) for v in p.split("x")) for p in args.points.split(",") if p]
     rows = []
@@ -155,7 +155,7 @@ def main(argv=None):
     Path(args.json).parent.mkdir(parents=True, exist_ok=True)
     Path(args.json).write_text(json.dumps({"machine": os.uname().nodename, "cores": os.cpu_count(),
                                            "load_before": os.getloadavg(),
-                                           "coarse_halo": args.coarse_halo, "rows": rows}, indent=2))
+                                           "exact_halo": args.exact_halo, "rows": rows}, indent=2))
     print(f"wrote {args.json}")
     return 0
 
