@@ -28,7 +28,8 @@ from typing import Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict, field_validator
 
-__all__ = ["Params", "Component", "SLOTS", "check_option_value", "FLOAT_RANGE", "INT_LIMIT"]
+__all__ = ["Params", "Component", "SLOTS", "check_option_value", "FLOAT_RANGE", "INT_LIMIT", "FlecsphValueError",
+           "flecsph_number"]
 
 #: Every float option of every component and core section is 0 or has a magnitude in
 #: this range (and is finite): a number beyond it is a typo or a fuzzer, never physics
@@ -125,6 +126,32 @@ class Params(BaseModel):
             elif isinstance(value, (int, float)):
                 out.append(float(value))
         return tuple(out)
+
+
+class FlecsphValueError(ValueError):
+    """A FleCSPH key's value a component cannot convert (:meth:`Component.from_flecsph`);
+    ``key`` names it, so the refusal names its line."""
+
+    def __init__(self, key: str, message: str):
+        super().__init__(message)
+        self.key = key
+
+
+def flecsph_number(values: dict, key: str, defaults: dict | None = None, *, whole: bool = False) -> float:
+    """``values[key]`` (or FleCSPH's default) as a finite number (a whole one with
+    ``whole``); else :class:`FlecsphValueError` naming the key."""
+    raw = values.get(key, (defaults or {}).get(key))
+    try:
+        number = float(str(raw).strip().strip("'\""))
+    except (TypeError, ValueError):
+        raise FlecsphValueError(key, f"{key} = {raw!r} is not a number") from None
+    if not math.isfinite(number) or abs(number) > FLOAT_RANGE[1]:
+        raise FlecsphValueError(key, f"{key} = {raw!r} is out of range")
+    if whole:
+        if number != int(number) or abs(number) > INT_LIMIT:
+            raise FlecsphValueError(key, f"{key} = {raw!r} is not a whole number")
+        return int(number)
+    return number
 
 
 class Component:

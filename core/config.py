@@ -784,8 +784,11 @@ def route_flecsph(entries: list[ParamEntry], registry: Registry | None = None) -
             source = {e.key[len(_ROUTE):]: e for e in mine}
             try:
                 options = cls.from_flecsph(given, FLECSPH_DEFAULTS)
-            except ValueError as exc:
-                first = next((e for e in mine if not e.flecsph_default), mine[0])
+            except (ValueError, TypeError, OverflowError, ArithmeticError) as exc:
+                named = source.get(getattr(exc, "key", None))
+                first = named or next((e for e in mine if not e.flecsph_default), mine[0])
+                if named is None and not hasattr(exc, "key"):
+                    exc = f"cannot read FleCSPH keys {', '.join(sorted(given))}: {exc}"
                 raise ConfigError(f"{first.describe()}: {slot} {kind}: {exc}") from None
             prefix = f"{slot}.{kind}." if slot in MULTI_SLOTS else f"{slot}."
             by_option = {opt: key for key, opt in keys.items()}

@@ -79,14 +79,23 @@ class Polytrope(EquationOfState):
         FleCSPH's polytropic EOS keeps each particle's adiabat K_a = P_a / rho_a^gamma of
         the initial data; flecsph's polytrope has one K, FleCSPH's for initial data at
         ``pressure_initial`` and ``rho_initial`` (all FleCSPH samples that use it)."""
+        from flecsph.core.component import FlecsphValueError, flecsph_number
+
         out = {}
-        gamma = float(given.get("poly_gamma", defaults["poly_gamma"]))
+        gamma = flecsph_number(given, "poly_gamma", defaults)
         if "poly_gamma" in given:
             out["gamma"] = given["poly_gamma"]
         if "pressure_initial" in given or "rho_initial" in given:
-            p0 = float(given.get("pressure_initial", defaults["pressure_initial"]))
-            rho0 = float(given.get("rho_initial", defaults["rho_initial"]))
-            out["K"] = repr(p0 / rho0**gamma)
+            p0 = flecsph_number(given, "pressure_initial", defaults)
+            rho0 = flecsph_number(given, "rho_initial", defaults)
+            if rho0 <= 0 or p0 <= 0:
+                raise FlecsphValueError("rho_initial" if rho0 <= 0 else "pressure_initial",
+                                        "K = pressure_initial / rho_initial^poly_gamma needs both positive")
+            try:
+                out["K"] = repr(p0 / rho0**gamma)
+            except (OverflowError, ZeroDivisionError):
+                raise FlecsphValueError("rho_initial", "K = pressure_initial / rho_initial^poly_gamma "
+                                        "overflows") from None
         return out
     summary = "polytrope P = K rho^gamma (barotropic)"
     citation = "Chandrasekhar S., An Introduction to the Study of Stellar Structure (1939), ch. IV"
@@ -156,12 +165,18 @@ class TwoPiecePolytrope(EquationOfState):
         for key, opt in (("poly_gamma", "gamma1"), ("poly_gamma2", "gamma2"), ("ppt_density_thr", "rho_t")):
             if key in given:
                 out[opt] = given[key]
-        g1 = float(given.get("poly_gamma", defaults["poly_gamma"]))
-        g2 = float(given.get("poly_gamma2", defaults["poly_gamma2"]))
-        thr = float(given.get("ppt_density_thr", defaults["ppt_density_thr"]))
-        p0 = float(given.get("pressure_initial", defaults["pressure_initial"]))
-        rho0 = float(given.get("rho_initial", defaults["rho_initial"]))
-        k1 = p0 / rho0**g1 if rho0 < thr else p0 / rho0**g2 * thr ** (g2 - g1)
+        from flecsph.core.component import FlecsphValueError, flecsph_number
+
+        g1, g2, thr, p0, rho0 = (flecsph_number(given, k, defaults) for k in
+                                 ("poly_gamma", "poly_gamma2", "ppt_density_thr", "pressure_initial",
+                                  "rho_initial"))
+        if rho0 <= 0 or p0 <= 0 or thr <= 0:
+            raise FlecsphValueError("rho_initial", "the piecewise polytrope's K1 needs rho_initial, "
+                                    "pressure_initial and ppt_density_thr positive")
+        try:
+            k1 = p0 / rho0**g1 if rho0 < thr else p0 / rho0**g2 * thr ** (g2 - g1)
+        except (OverflowError, ZeroDivisionError):
+            raise FlecsphValueError("rho_initial", "the piecewise polytrope's K1 overflows") from None
         out["K1"] = repr(k1)
         return out
     summary = "two polytropes joined at rho_t, P and u continuous (barotropic)"

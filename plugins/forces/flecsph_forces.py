@@ -89,17 +89,22 @@ class SphericalDensitySupport(Force):
         return out
 
     def profile(self, dim: int = 3):
+        from flecsph.core.errors import ConfigError
         from flecsph.plugins.generators.spherical import RadialProfile
 
         p = self.params
-        table = RadialProfile.read_table(p.input_density_file) if p.density_profile == "from_file" else None
+        try:
+            table = RadialProfile.read_table(p.input_density_file) if p.density_profile == "from_file" else None
+        except ValueError as exc:  # a missing or bad table: one line naming it
+            raise ConfigError(f"force spherical_density_support: {exc}") from None
         return RadialProfile(p.density_profile, dim, p.mesa_rim_width, table)
 
     def check_config(self, config) -> None:
+        # the table is read when the run needs it (args): a file relative to the folder
+        # the run starts in, as FleCSPH's
         super().check_config(config)
         if self.params.density_profile == "from_file" and self.params.input_density_file is None:
             raise ValueError("density_profile = from_file needs input_density_file")
-        self.args(config.dimension)
 
     def args(self, dim: int = 3) -> tuple[float, ...]:
         p = self.params

@@ -18,6 +18,8 @@ them into its options where the meaning differs:
 
 from __future__ import annotations
 
+from flecsph.core.component import FlecsphValueError, flecsph_number
+
 #: the geometry and state keys most lattice generators take under FleCSPH's names
 COMMON = ("lattice_type", "domain_type", "box_length", "box_width", "box_height", "sphere_radius",
           "rho_initial", "pressure_initial")
@@ -34,10 +36,10 @@ def lattice_from_flecsph(cls, given: dict, defaults: dict, spacing: str = "minus
     keys_ = cls.flecsph_keys
     out = {keys_[k]: v for k, v in given.items() if k in keys_}
     if "lattice_nx" in given and keys_.get("lattice_nx") == "lattice_nx":
-        nx = int(float(given["lattice_nx"]))
+        nx = flecsph_number(given, "lattice_nx", whole=True)
         if spacing == "minus_one":
             if nx < 3:
-                raise ValueError(f"lattice_nx = {nx}: FleCSPH's spacing length / (lattice_nx - 1) "
-                                 "needs lattice_nx >= 3")
+                raise FlecsphValueError("lattice_nx", f"lattice_nx = {nx}: FleCSPH's spacing length / "
+                                        "(lattice_nx - 1) needs lattice_nx >= 3")
             out["lattice_nx"] = str(nx - 1)
     return out

@@ -169,7 +169,7 @@ class WindTunnel(Generator):
     def from_flecsph(cls, given, defaults):
         """FleCSPH: spacing box_length / (lattice_nx - 1), the gas from x = box_width / 2."""
         out = _flecsph.lattice_from_flecsph(cls, given, defaults, spacing="minus_one")
-        out["x_start"] = repr(0.5 * float(given.get("box_width", defaults["box_width"])))
+        out["x_start"] = repr(0.5 * _flecsph.flecsph_number(given, "box_width", defaults))
         return out
 
     def _extent(self, dim):

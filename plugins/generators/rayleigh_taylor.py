@@ -158,7 +158,7 @@ class RayleighTaylor(Generator):
         # FleCSPH's RT ignores pressure_initial: the pressure is 2.5 at the top face
         # (pressure_0, RT/main.cc), P = 2.5 + g rho_2 (y_top - y); flecsph's option is the
         # pressure at the interface, box_width / 2 below the top
-        val = {k: float(given.get(k, defaults[k])) for k in
+        val = {k: _flecsph.flecsph_number(given, k, defaults) for k in
                ("gravity_acceleration_constant", "rho_initial", "density_ratio", "box_width")}
         out["pressure_initial"] = repr(2.5 + val["gravity_acceleration_constant"] * val["rho_initial"]
                                        * val["density_ratio"] * 0.5 * val["box_width"])

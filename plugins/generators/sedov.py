@@ -135,7 +135,7 @@ class Sedov(Generator):
         radius a length, the perturbation in units of h; lattices 3 and 4 take lattice_nx as is
         (shells: (lattice_nx - 1) / 2 of them; random: lattice_nx^D particles)."""
         out = _flecsph.lattice_from_flecsph(cls, given, defaults, spacing="minus_one")
-        if int(float(given.get("lattice_type", "0"))) in (3, 4) and "lattice_nx" in given:
+        if _flecsph.flecsph_number(given, "lattice_type", defaults, whole=True) in (3, 4) and "lattice_nx" in given:
             out["lattice_nx"] = given["lattice_nx"]
         if "density_profile" in out:
             out["density_profile"] = re.sub(r"\s+", "_", out["density_profile"].strip().lower())

@@ -115,7 +115,9 @@ class SodTube(Generator):
         k per third, flecsph's lattice_nx = 3k."""
         out = {cls.flecsph_keys[k]: v for k, v in given.items() if k in cls.flecsph_keys}
         if "lattice_nx" in given:
-            nx = int(float(given["lattice_nx"]))
+            from flecsph.core.component import flecsph_number
+
+            nx = flecsph_number(given, "lattice_nx", whole=True)
             out["lattice_nx"] = str(max(6, ((nx - 1) // 3) * 3))
         return out
     size_options = ("lattice_nx", "box_width", "box_height", "box_length")

@@ -1,6 +1,6 @@
 """FleCSPH's own parameter files, unchanged: every one validates, the runnable ones run.
 
-``tests/data/flecsph/`` holds copies of FleCSPH's 24 sample parameter files (its
+``tests/data/flecsph/samples/`` holds copies of FleCSPH's 24 sample parameter files (its
 ``data/*.par``, the 1D Sod integration tests, the white-dwarf tool chain
 ``wdID/*.par``; sources in its README).  FleCSPH picks dimension and generator by
 executable (``sedov_3d_generator``, ``hydro_2d``, ...); flecsph by
@@ -22,6 +22,8 @@ import pytest
 from flecsph.core.io.h5part import list_steps, read_snapshot
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "flecsph"
+#: FleCSPH's 24 sample files (a folder of their own: tests/fuzz seeds from the files above it)
+SAMPLES_DIR = DATA / "samples"
 
 #: file, dimension, generator of its FleCSPH executable, the generator file it continues (or None)
 SAMPLES = [
@@ -58,10 +60,10 @@ QUICK = {"sodtube_t1_n100.par", "sedov_nx20.par", "noh_nx20.par", "implosion_nx2
 def _copy(tmp_path, name):
     """The sample (and, for the wdID chain, its profile table) in a fresh folder, as FleCSPH
     is run: from the folder of its files (relative paths are the folder's)."""
-    src = DATA / name
+    src = SAMPLES_DIR / name
     shutil.copy(src, tmp_path / src.name)
     if name.startswith("wdID/"):
-        shutil.copy(DATA / "wdID" / "wd_radial_profile_rho01e7.dat", tmp_path)
+        shutil.copy(SAMPLES_DIR / "wdID" / "wd_radial_profile_rho01e7.dat", tmp_path)
     return tmp_path / src.name
 
 
@@ -72,7 +74,7 @@ def _sets(dim, generator):
 def test_all_24_samples_are_shipped():
     assert len(SAMPLES) == 24
     for name, *_ in SAMPLES:
-        assert (DATA / name).is_file(), name
+        assert (SAMPLES_DIR / name).is_file(), name
     assert "laristra/flecsph" in (DATA / "README.md").read_text()
 
 
