@@ -229,14 +229,17 @@ def parse_overrides(overrides) -> list[ParamEntry]:
             raise ConfigError(f"--set {item!r}: {key!r} is not a valid key")
         value = _unquote(value, "--set", key)
         _check_value_characters(value, "--set", key)
+        # a repeated --set wins, as a repeated key of a file does
+        entries = [e for e in entries if e.key != key]
         entries.append(ParamEntry(key, value, "--set", 0))
     return entries
 
 
 def merge(base: list[ParamEntry], overrides: list[ParamEntry]) -> list[ParamEntry]:
     """Overrides replace entries of the same key (after FleCSPH translation)."""
+    overrides = list({e.key: e for e in overrides}.values())  # the last --set of a key wins
     keys = {e.key for e in overrides}
-    return [e for e in base if e.key not in keys] + list(overrides)
+    return [e for e in base if e.key not in keys] + overrides
 
 
 # ---------------------------------------------------------------------------
@@ -684,7 +687,8 @@ def translate_flecsph(entries: list[ParamEntry]) -> list[ParamEntry]:
     # a native key may be given twice through two FleCSPH spellings
     seen: dict[str, ParamEntry] = {}
     for e in out:
-        if e.key in seen and seen[e.key].file == e.file and not (e.flecsph_default or seen[e.key].flecsph_default):
+        if (e.key in seen and seen[e.key].file == e.file and e.file != "--set"
+                and not (e.flecsph_default or seen[e.key].flecsph_default)):
             raise ConfigError(
                 f"{e.where}: {e.written or e.key} sets {e.key}, already set at {seen[e.key].describe()}"
             )
@@ -971,9 +975,34 @@ class OutputOptions(Section):
 
     h5data_dt: Optional[float] = Field(
         None, ge=LENGTH_RANGE[0], le=TIME_LIMIT,
-        description="Also a snapshot every this much time, hit exactly (none: by step only; "
+        description="Also a snapshot every this much time, hit exactly (none or 0: by step only; "
                     "1e-30 to 1e30).",
     )
+    formats: list[str] = Field(
+        default_factory=lambda: ["h5part"],
+        description="Snapshot formats written as the run goes (flecsph list format): h5part is "
+                    "always written (restarts, compare); others add <prefix>_<n>.<suffix> per "
+                    "snapshot, vtk also <prefix>.pvd.",
+    )
+
+    @field_validator("h5data_dt", "screen_dt", "scalar_dt", mode="before")
+    @classmethod
+    def _zero_is_off(cls, value):
+        # 0 meant "by step only" before bounds were checked (and means so in FleCSPH)
+        if isinstance(value, str) and value.strip() in ("0", "0.0", "0e0"):
+            return None
+        return None if (not isinstance(value, (str, bool)) and value == 0) else value
+
+    @field_validator("formats", mode="before")
+    @classmethod
+    def _format_list(cls, value):
+        from flecsph.core.errors import FlecsphError
+        from flecsph.plugins.formats.series import format_kinds
+
+        try:
+            return format_kinds(value)  # "h5part, vtk" or a list
+        except FlecsphError as exc:
+            raise ValueError(str(exc).removeprefix("output.formats: ")) from None
     prefix: str = Field("output_data", min_length=1,
                         description="Snapshots go to <prefix>.h5part; subfolders are made (out/sod). "
                                     "Not empty, no control characters, no trailing '/', its file name "
@@ -1520,6 +1549,8 @@ def load_config(path=None, overrides=(), text: str | None = None, registry: Regi
 
 
 def _format(value) -> str:
+    if isinstance(value, (list, tuple)):
+        return ", ".join(_format(v) for v in value)
     if isinstance(value, bool):
         return "yes" if value else "no"
     if isinstance(value, str):
@@ -1549,7 +1580,10 @@ def dump_config(cfg) -> str:
         for k, v in sel.model_dump(exclude={"kind"}).items():
             if v is not None:
                 out.append(f"{slot}.{k} = {_format(v)}")
+    driver = getattr(getattr(cfg, "driver", None), "kind", None)
     for name in SECTIONS:
+        if name == "gravity" and driver != "hydro_gravity":
+            continue  # only the gravity driver reads it: the file shows what the run uses
         for k, v in getattr(cfg, name).model_dump().items():
             if v is not None:
                 out.append(f"{name}.{k} = {_format(v)}")

@@ -442,3 +442,31 @@ def test_check_refuses_what_the_validation_refuses(write, capsys):
                    "a number is 0 or between 1e-100 and 1e+100 in magnitude\n")
     assert main(["run", str(path)]) == 2
     assert capsys.readouterr().err == err
+
+
+def test_a_repeated_set_wins_like_a_repeated_file_key():
+    from flecsph.core.config import load_config
+
+    cfg = load_config(text="dimension = 1\ngenerator = sodtube\neos.gamma = 1.6\n",
+                      overrides=["eos.gamma=1.5", "eos.gamma=1.4"])
+    assert cfg.component("eos").params.gamma == 1.4
+
+
+def test_zero_output_interval_means_by_step_only_and_formats_survive_a_dump():
+    from flecsph.core.config import dump_config, load_config
+
+    cfg = load_config(text="dimension = 1\ngenerator = sodtube\noutput.h5data_dt = 0\n"
+                           "output.formats = h5part, vtk\n")
+    assert cfg.output.h5data_dt is None
+    assert cfg.output.formats == ["h5part", "vtk"]
+    again = load_config(text=dump_config(cfg))
+    assert again.output.formats == ["h5part", "vtk"] and again.output.h5data_dt is None
+
+
+def test_the_resolved_file_shows_gravity_only_for_the_gravity_driver():
+    from flecsph.core.config import dump_config, load_config
+
+    hydro = dump_config(load_config(text="dimension = 1\ngenerator = sodtube\n"))
+    assert "gravity." not in hydro
+    star = dump_config(load_config(text="dimension = 3\ndriver = hydro_gravity\ngenerator = polytrope_star\n"))
+    assert "gravity.theta = " in star
