@@ -188,6 +188,10 @@ class DistributedHydroSimulation(HydroSimulation):
         out["E_tot"] = out["E_kin"] + out["E_int"]
         return out
 
+    def _mean(self, values) -> float:
+        total = self.comm.allreduce(np.array([float(np.sum(values)), float(len(values))]), "sum")
+        return float(total[0] / total[1])
+
     def check(self, stage=None):
         if self.h_floor is None:  # the collapse floor from the smallest h of all ranks
             hmin = float(np.min(self.p.h)) if self.p.n else np.inf
@@ -464,9 +468,19 @@ class DistributedRun(Run):
             self.log_scalars()
 
     def log_scalars(self):
+        if getattr(self.config.output, "scalar_format", "flecsph") == "flecsph_reductions" \
+                and self.sim.dim == 3:
+            p = self.sim.p  # the centre of mass of all ranks, before rank 0 writes it
+            sums = self.comm.allreduce(np.concatenate([(p.m[:, None] * p.x).sum(axis=0),
+                                                       [float(np.sum(p.m))]]), "sum")
+            self._com = tuple(float(v) for v in sums[:3] / sums[3])
         if self.root:
             return super().log_scalars()
+        self._last_logged = self.sim.step
         return self.sim.scalar_quantities()  # the reduction is collective: take part
+
+    def _centre_of_mass(self):
+        return self._com
 
     def _write_timings(self):
         if self.root:

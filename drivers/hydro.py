@@ -395,9 +395,19 @@ class HydroSimulation:
         self.loops.update_alpha(p.alpha, self.div_new, ddiv, self.curl, length, p.c, vsig, dt)
         p.div_v[:] = self.div_new
 
+    def _mean(self, values) -> float:
+        """The mean over all particles (of all ranks, in a subclass)."""
+        return float(np.mean(values))
+
     def _update_h_symmetric(self):
-        """FleCSPH: h from eq. 8 once per step, after the density."""
+        """FleCSPH: h from eq. 8 once per step, after the density; with one h for all
+        (variable_h = no) and sph.update_uniform_h, that h is the mean of eq. 8's."""
         cfg = self.config
+        if (not cfg.sph.variable_h and getattr(cfg.sph, "update_uniform_h", False)
+                and cfg.sph.smoothing_length is None):
+            h = self.etac * (self.p.m / self.p.rho) ** (1.0 / self.dim)
+            self.p.h = np.full(self.p.n, self._mean(h))
+            return
         if self.grad_h or not cfg.sph.variable_h or cfg.sph.smoothing_length is not None:
             return
         self.p.h = self.etac * (self.p.m / self.p.rho) ** (1.0 / self.dim)
@@ -881,6 +891,7 @@ class Run:
     last_checkpoint = None  # (step, path) of the last checkpoint this run wrote
     _writing_checkpoint = False
     _last_written = None  # the step of the last snapshot
+    _last_logged = None  # the step of the last scalar row
     formats = None  # the extra output formats (output.formats), a FormatSeries or None
 
     def __init__(self, config, config_text: str = "", *, restart=None, directory=".",
@@ -1271,18 +1282,34 @@ class Run:
         sim = self.sim
         q = sim.scalar_quantities()
         q = {"step": sim.step, "time": sim.t, "dt": sim.dt, **q}
+        self._last_logged = sim.step
+        restarted = self.state is not None
+        truncate = self._first_step - 1 if restarted else None
         if self._log is None:
             # a restart drops the rows from its own iteration on (they are
             # written again here, so none appears twice)
-            restarted = self.state is not None
-            self._log = ScalarLog(self.scalar_path, list(q), append=restarted,
-                                  truncate_after=self._first_step - 1 if restarted else None)
+            self._log = ScalarLog(self.scalar_path, list(q), append=restarted, truncate_after=truncate)
+            if getattr(self.config.output, "scalar_format", "flecsph") == "flecsph_reductions":
+                from flecsph.core.io.scalars import FlecsphReductionsLog
+
+                # FleCSPH's scalar_reductions.dat beside the run's own log
+                self._reductions = FlecsphReductionsLog(self.dir, sim.dim, gravity_energy="E_grav" in q,
+                                                        append=restarted, truncate_after=truncate)
         self._log.log(q)
+        if getattr(self, "_reductions", None) is not None:
+            self._reductions.log(q, com=self._centre_of_mass() if sim.dim == 3 else None)
         return q
+
+    def _centre_of_mass(self):
+        from flecsph.core.io.scalars import centre_of_mass
+
+        return centre_of_mass(self.sim.p)
 
     def close_log(self):
         if getattr(self, "_log", None) is not None:
             self._log.close()
+        if getattr(self, "_reductions", None) is not None:
+            self._reductions.close()
 
     def steps_done(self) -> bool:
         """Has the run reached final_time or final_iteration (or its own end)?"""
@@ -1309,9 +1336,9 @@ class Run:
         targets = [final_time]
         if until is not None:
             targets.append(until)
-        if out.h5data_dt:
-            next_out = (math.floor(sim.t / out.h5data_dt * (1 + 1e-12)) + 1) * out.h5data_dt
-            targets.append(next_out)
+        for interval in (out.h5data_dt, getattr(out, "scalar_dt", None), getattr(out, "screen_dt", None)):
+            if interval:  # output by time: the step ends on the next multiple
+                targets.append((math.floor(sim.t / interval * (1 + 1e-12)) + 1) * interval)
         dt = sim.next_dt(targets)
         if not math.isfinite(dt):
             raise RunFailure(f"step {sim.step}, t = {sim.t:.6g}: the time step {dt!r} is not finite")
@@ -1321,15 +1348,22 @@ class Run:
         on_time = bool(out.h5data_dt) and _hits(sim.t, out.h5data_dt)
         if (out.h5data_every and sim.step % out.h5data_every == 0) or on_time:
             self.write_snapshot()
-        if out.scalar_every and sim.step % out.scalar_every == 0:
+        if self._due(out.scalar_every, getattr(out, "scalar_dt", None)):
             self.log_scalars()
         if out.checkpoint_every and sim.step % out.checkpoint_every == 0:
             self.write_checkpoint()
         self.rate.update(_time.perf_counter() - step_wall0, dt)
-        if out.screen_every and sim.step % out.screen_every == 0:
+        if self._due(out.screen_every, getattr(out, "screen_dt", None)):
             self.echo(progress_line(sim, self._wall0, final_time, self.rate))
         for callback in getattr(self, "callbacks", ()):  # (a Run made without __init__ has none)
             callback(self)
+
+    def _due(self, every, interval) -> bool:
+        """Output by time (``interval``, which then replaces the step count) or by step."""
+        sim = self.sim
+        if interval:
+            return _hits(sim.t, interval)
+        return bool(every) and sim.step % every == 0
 
     def end_steps(self):
         """The last snapshot, scalar row and checkpoint of the run."""
@@ -1337,6 +1371,6 @@ class Run:
         sim = self.sim
         if self._last_written != sim.step:
             self.write_snapshot()
-        if out.scalar_every and sim.step % out.scalar_every:
+        if (out.scalar_every or getattr(out, "scalar_dt", None)) and self._last_logged != sim.step:
             self.log_scalars()
         self.write_checkpoint()

@@ -310,3 +310,49 @@ def test_external_storage_in_initial_data_needs_input_allow_external(tmp_path, w
     assert res.returncode == 0, res.stderr
     particles, _ = read_snapshot(tmp_path / "ext.h5part", 0)
     assert np.array_equal(np.sort(particles.u), np.sort(u))
+
+
+def test_output_by_time_and_flecsphs_reductions_file(tmp_path):
+    """output.scalar_dt / screen_dt put rows and progress lines on multiples of their
+    interval (the steps end on them), output.scalar_format = flecsph_reductions also
+    writes FleCSPH's scalar_reductions.dat, and sph.update_uniform_h keeps one h that
+    follows the mean density."""
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    cli = [sys.executable, "-c", "import sys; from flecsph.drivers.cli import main; sys.exit(main())"]
+    proc = subprocess.run(cli + ["run", str(root / "examples/sodtube_1d.par"),
+                                 "--set", "output.scalar_dt=0.05", "--set", "output.screen_dt=0.1",
+                                 "--set", "output.scalar_format=flecsph_reductions",
+                                 "--set", "output.prefix=bytime"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = np.genfromtxt(tmp_path / "bytime.scalars.dat", names=True)
+    np.testing.assert_allclose(rows["time"], [0.0, 0.05, 0.1, 0.15, 0.2], rtol=1e-12, atol=1e-15)
+    progress = [line for line in proc.stdout.splitlines() if line.startswith("step")]
+    assert len(progress) == 2 and "t = 1.000000e-01" in progress[0]
+    reductions = np.loadtxt(tmp_path / "scalar_reductions.dat")
+    assert reductions.shape[0] == 5  # the same rows, in FleCSPH's layout
+    proc = subprocess.run(cli + ["run", str(root / "examples/sodtube_1d.par"),
+                                 "--set", "sph.variable_h=no", "--set", "sph.update_uniform_h=yes",
+                                 "--set", "formulation.grad_h=no",
+                                 "--set", "time.final_iteration=10", "--set", "output.prefix=uni"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    from flecsph.core.io.h5part import read_snapshot
+
+    from flecsph.core.config import load_config
+
+    p, info = read_snapshot(tmp_path / "uni.h5part")
+    assert np.ptp(p.h) == 0.0  # one h for all
+    cfg = load_config(root / "examples/sodtube_1d.par")
+    eta_c = cfg.sph.eta * float(info.attrs["kernel_width"])
+    # the one h follows the density: the mean of eq. 8's over the last density (1D)
+    assert float(p.h[0]) == pytest.approx(eta_c * float(np.mean(p.m / p.rho)), rel=1e-12)
+    first, _ = read_snapshot(tmp_path / "uni.h5part", 0)
+    assert float(p.h[0]) != float(first.h[0])
