@@ -25,6 +25,7 @@ value, and suggests the nearest valid key or kind.
 from __future__ import annotations
 
 import functools
+import math
 import re
 import warnings
 from dataclasses import dataclass, replace
@@ -281,9 +282,12 @@ def _yes_no(value: str) -> str:
 
 def _number(value: str) -> float:
     try:
-        return float(value)
+        number = float(value)
     except ValueError:
         raise ValueError(f"{value!r} is not a number") from None
+    if not math.isfinite(number):  # nan, inf, or an integer of 400 digits
+        raise ValueError(f"{value!r} is not a finite number")
+    return number
 
 
 @functools.lru_cache(maxsize=1)
@@ -635,14 +639,11 @@ FLECSPH_KEYS: dict[str, FlecsphKey] = {row.name: row for row in FLECSPH_TABLE}
 #: FleCSPH's default of every key, as a parameter-file value
 FLECSPH_DEFAULTS: dict[str, str] = {row.name: row.default for row in FLECSPH_TABLE}
 
-#: options of components whose plugins do not declare ``flecsph_keys`` yet (their
-#: owners may move these into the classes): (slot, kind) -> {FleCSPH key: option}
-_FALLBACK_KEYS = {
-    ("viscosity", "monaghan"): {"sph_viscosity_alpha": "alpha", "sph_viscosity_beta": "beta",
-                                "sph_viscosity_epsilon": "epsilon"},
-    ("viscosity", "cullen_dehnen"): {"sph_viscosity_alpha": "alpha_min", "sph_viscosity_alpha_max": "alpha_max",
-                                     "sph_viscosity_l": "decay", "sph_viscosity_epsilon": "epsilon"},
-}
+#: options of components whose plugins do not declare ``flecsph_keys`` themselves:
+#: (slot, kind) -> {FleCSPH key: option}.  Empty: every built-in declares its own
+#: (a fallback here was listed but never reached Component.from_flecsph, so FleCSPH's
+#: sph_viscosity_alpha and beta were silently dropped).
+_FALLBACK_KEYS: dict = {}
 
 #: a component key in a translated entry: ``@flecsph.<key>``, routed when the kinds are known
 _ROUTE = "@flecsph."

@@ -52,6 +52,9 @@ class CullenDehnen(Viscosity):
     """
 
     name = "cullen_dehnen"
+    #: FleCSPH's keys (include/params.h) for these options
+    flecsph_keys = {"sph_viscosity_alpha": "alpha_min", "sph_viscosity_alpha_max": "alpha_max",
+                    "sph_viscosity_l": "decay", "sph_viscosity_epsilon": "epsilon"}
     summary = "Monaghan viscosity with the Cullen & Dehnen (2010) shock switch"
     citation = "Cullen L., Dehnen W., MNRAS 408, 669 (2010); Balsara D.S., J. Comput. Phys. 121, 357 (1995)"
     Params = CullenDehnenParams

@@ -33,6 +33,9 @@ class Monaghan(Viscosity):
     """
 
     name = "monaghan"
+    #: FleCSPH's keys (include/params.h) for these options, same meaning and units
+    flecsph_keys = {"sph_viscosity_alpha": "alpha", "sph_viscosity_beta": "beta",
+                    "sph_viscosity_epsilon": "epsilon"}
     summary = "Monaghan (1992) alpha-beta artificial viscosity (FleCSPH's artificial_viscosity)"
     citation = "Monaghan J.J., ARA&A 30, 543 (1992); Rosswog S., New Astron. Rev. 53, 78 (2009), eq. 59"
     Params = MonaghanParams

@@ -284,6 +284,10 @@ def judge(o: Outcome, path: str) -> list[str]:
     ignored = m.line is not None and any(
         ln.startswith("flecsph: warning:") and f"{path}:{m.line}:" in ln and "ignored" in ln
         for ln in o.err.split("\n"))
+    # ... and so is the first of a repeated key, whose later line wins (as in FleCSPH)
+    ignored = ignored or (m.line is not None and any(
+        ln.startswith("flecsph: warning:") and f"repeats {path}:{m.line};" in ln
+        for ln in o.err.split("\n")))
     if o.code == 0:
         if m.expect == "invalid" and not ignored:
             problems.append("invalid-accepted")

@@ -470,3 +470,30 @@ def test_the_resolved_file_shows_gravity_only_for_the_gravity_driver():
     assert "gravity." not in hydro
     star = dump_config(load_config(text="dimension = 3\ndriver = hydro_gravity\ngenerator = polytrope_star\n"))
     assert "gravity.theta = " in star
+
+
+def test_flecsphs_viscosity_keys_reach_the_viscosity(tmp_path):
+    """sph_viscosity_alpha / beta were listed in a fallback table that never reached
+    the component, so a FleCSPH file's viscosity was silently the default."""
+    from flecsph.core.config import load_config
+
+    path = tmp_path / "v.par"
+    path.write_text("dimension = 1\ngenerator = sodtube\nsph_viscosity_alpha = 0.5\n"
+                    "sph_viscosity_beta = 1.0\n")
+    visc = load_config(path).component("viscosity")
+    assert (visc.name, visc.params.alpha, visc.params.beta) == ("monaghan", 0.5, 1.0)
+    path.write_text("dimension = 1\ngenerator = sodtube\nsph_viscosity = 'cullen_dehnen'\n"
+                    "sph_viscosity_alpha = 0.05\nsph_viscosity_alpha_max = 1.5\n")
+    visc = load_config(path).component("viscosity")
+    assert (visc.name, visc.params.alpha_min, visc.params.alpha_max) == ("cullen_dehnen", 0.05, 1.5)
+
+
+def test_flecsph_numbers_must_be_finite(tmp_path):
+    from flecsph.core.config import load_config
+    from flecsph.core.errors import ConfigError
+
+    for value in ("nan", "inf", "-" + "9" * 400):
+        path = tmp_path / "t.par"
+        path.write_text(f"dimension = 1\ngenerator = sodtube\nfinal_iteration = {value}\n")
+        with pytest.raises(ConfigError, match=r"t.par:3: final_iteration"):
+            load_config(path)
