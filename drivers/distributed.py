@@ -374,12 +374,15 @@ class DistributedRun(Run):
         self.root = self.comm.rank == 0
         super().__init__(config, config_text, echo=echo if self.root else None, **kwargs)
 
+    #: the simulation a rank runs on its share (a subclass's driver sets its own)
+    distributed_class = DistributedHydroSimulation
+
     def simulation_class(self, config, particles, box=None, parallel=True):
         """This rank's share of the whole initial set, as a distributed simulation."""
         self.n_global = particles.n
         self._share = np.arange(self.comm.rank, particles.n, self.comm.size)
         share = share_of(particles, self.comm.rank, self.comm.size)
-        return DistributedHydroSimulation(config, share, box=box, parallel=parallel, comm=self.comm)
+        return self.distributed_class(config, share, box=box, parallel=parallel, comm=self.comm)
 
     def _restore(self, state):
         if "dudt" in state:  # a checkpoint's per-particle arrays: this rank's share of them
@@ -611,9 +614,4 @@ class DistributedHydroGravitySimulation(DistributedHydroSimulation, HydroGravity
 class DistributedHydroGravityRun(DistributedRun, HydroGravityRun):
     """:class:`~flecsph.drivers.hydro_gravity.HydroGravityRun` on several ranks."""
 
-    def simulation_class(self, config, particles, box=None, parallel=True):
-        self.n_global = particles.n
-        self._share = np.arange(self.comm.rank, particles.n, self.comm.size)
-        share = share_of(particles, self.comm.rank, self.comm.size)
-        return DistributedHydroGravitySimulation(config, share, box=box, parallel=parallel,
-                                                 comm=self.comm)
+    distributed_class = DistributedHydroGravitySimulation
